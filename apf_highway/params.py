@@ -1,0 +1,199 @@
+"""Frozen, validated parameter dataclasses, and `section.key=value` overrides.
+
+Every numeric parameter declares its bounds in its field metadata; construction checks them, so an
+invalid value (NaN, a negative semi-axis, K_v < 0) raises `UsageError` naming the field. Unknown
+keys are errors with a close-match suggestion, never silently ignored.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from apf_highway.errors import UsageError
+
+
+def _p(default: float, lo: float | None = None, hi: float | None = None, *, strict: bool = False,
+       doc: str = "") -> Any:
+    """A numeric parameter with bounds: lo <= value <= hi (lo < value when strict)."""
+    return field(default=default, metadata={"lo": lo, "hi": hi, "strict": strict, "doc": doc})
+
+
+class _Validated:
+    """Mixin: check every field against its metadata bounds after construction."""
+
+    def __post_init__(self) -> None:
+        section = getattr(self, "SECTION", type(self).__name__)
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                continue
+            lo, hi, strict = f.metadata.get("lo"), f.metadata.get("hi"), f.metadata.get("strict")
+            where = f"{section}.{f.name}={value!r}"
+            allowed = _allowed_text(lo, hi, strict)
+            if not math.isfinite(value):
+                raise UsageError(f"{where} is not finite; allowed: {allowed}")
+            too_low = lo is not None and (value <= lo if strict else value < lo)
+            if too_low or (hi is not None and value > hi):
+                raise UsageError(f"{where} is out of range; allowed: {allowed}")
+        self._check_relations()
+
+    def _check_relations(self) -> None:
+        """Checks between fields; subclasses override."""
+
+
+def _allowed_text(lo: float | None, hi: float | None, strict: bool) -> str:
+    parts = []
+    if lo is not None:
+        parts.append(f"{'>' if strict else '>='} {lo:g}")
+    if hi is not None:
+        parts.append(f"<= {hi:g}")
+    return " and ".join(parts) if parts else "any finite number"
+
+
+@dataclass(frozen=True)
+class FieldParams(_Validated):
+    """Obstacle field: shape sizes, the focal ellipse's K_v polynomial, footprints and buffer."""
+
+    SECTION = "field"
+    k_rep: float = _p(1.0, 0.0, strict=True, doc="repulsive gain of U = k_rep (1/eta - 1)^2")
+    rho0_m: float = _p(12.0, 0.0, strict=True, doc="circular field radius [m]")
+    centred_a_m: float = _p(20.0, 0.0, strict=True, doc="centred ellipse semi-major axis [m]")
+    centred_b_m: float = _p(1.5, 0.0, strict=True, doc="centred ellipse semi-minor axis [m]")
+    d_safe_m: float = _p(6.0, 0.0, strict=True, doc="focal ellipse: constant part of a [m]")
+    b_m: float = _p(1.5, 0.0, strict=True, doc="focal ellipse semi-minor axis [m]")
+    kv: float = _p(0.4, 0.0, doc="K_v: scales the speed polynomial of the major axis [-]")
+    poly_c1_s: float = _p(2.0, 0.0, doc="poly(v) = c1 v + c2 v^2: linear coefficient [s]")
+    poly_c2_s2pm: float = _p(0.1, 0.0, doc="poly(v): quadratic coefficient [s^2/m]")
+    v_fade_mps: float = _p(1.0, 0.0, strict=True,
+                           doc="speed over which the focal eccentricity fades in [m/s]")
+    length_m: float = _p(5.0, 0.0, doc="vehicle footprint length (ego and obstacles) [m]")
+    width_m: float = _p(2.0, 0.0, doc="vehicle footprint width [m]")
+    buffer_s_m: float = _p(4.0, 0.0, doc="minimum buffer ahead/behind a car, 0 = none [m]")
+    buffer_headway_s: float = _p(0.6, 0.0, doc="buffer grows by this time x ego speed [s]")
+    buffer_d_m: float = _p(1.0, 0.0, doc="minimum buffer beside a car, 0 = none [m]")
+    eta_min: float = _p(0.05, 0.0, 1.0, strict=True, doc="eta is clamped here (contact) [-]")
+
+    def _check_relations(self) -> None:
+        if self.d_safe_m < self.b_m:
+            raise UsageError(
+                f"field.d_safe_m={self.d_safe_m:g} < field.b_m={self.b_m:g}: a focal ellipse "
+                "needs a >= b; allowed: d_safe_m >= b_m")
+        if self.centred_a_m < self.centred_b_m:
+            raise UsageError(
+                f"field.centred_a_m={self.centred_a_m:g} < field.centred_b_m="
+                f"{self.centred_b_m:g}; allowed: centred_a_m >= centred_b_m")
+
+
+@dataclass(frozen=True)
+class RoadParams(_Validated):
+    """Road and goal terms shared by every shape: lane attraction, edge barrier, desired speed."""
+
+    SECTION = "road"
+    k_lane: float = _p(0.6, 0.0, strict=True, doc="lane attraction: lateral speed per m [1/s]")
+    k_edge: float = _p(4.0, 0.0, doc="road-edge barrier gain [m/s per m of intrusion]")
+    edge_margin_m: float = _p(0.5, 0.0, doc="barrier starts this far inside the road edge [m]")
+    k_speed: float = _p(0.6, 0.0, strict=True, doc="desired-speed gain [1/s]")
+    max_in_lane_offset_m: float = _p(0.8, 0.0, 2.0,
+                                     doc="obstacle fields shift the lateral reference at most [m]")
+
+
+@dataclass(frozen=True)
+class ControllerParams(_Validated):
+    """Force-to-action conversion, limits, lane selection and braking authority."""
+
+    SECTION = "controller"
+    v_des_mps: float = _p(30.0, 0.0, 40.0, strict=True, doc="desired speed [m/s]")
+    a_max_mps2: float = _p(3.0, 0.0, 5.0, strict=True, doc="acceleration limit [m/s^2]")
+    b_max_mps2: float = _p(5.0, 0.0, 5.0, strict=True, doc="braking limit [m/s^2]")
+    k_long: float = _p(2.0, 0.0, doc="obstacle braking per unit repulsion intensity [m/s^2]")
+    steer_max_rad: float = _p(0.3, 0.0, math.pi / 4, strict=True, doc="steering limit [rad]")
+    steer_rate_radps: float = _p(1.0, 0.0, strict=True, doc="steering-rate limit [rad/s]")
+    kp_heading: float = _p(3.0, 0.0, strict=True, doc="heading gain [1/s]")
+    tau_pursuit_s: float = _p(0.1, 0.0, doc="lane heading look-ahead [s]")
+    lane_change: bool = True
+    lane_gain_mps: float = _p(2.0, 0.0, doc="speed gain needed to change lane [m/s]")
+    lane_potential_gain: float = _p(3.0, 0.0, doc="lane cost per unit of potential [m/s]")
+    lookahead_m: float = _p(80.0, 0.0, strict=True, doc="free-space horizon per lane [m]")
+    safe_gap_front_s: float = _p(0.8, 0.0, doc="lane change: min time gap to new leader [s]")
+    safe_gap_rear_s: float = _p(0.5, 0.0, doc="lane change: min time gap to new follower [s]")
+    safe_gap_min_m: float = _p(4.0, 0.0, doc="lane change: min bumper gap either side [m]")
+    b_safe_mps2: float = _p(3.0, 0.0, strict=True,
+                            doc="lane change: max braking imposed on the new follower [m/s^2]")
+    lane_change_cooldown_s: float = _p(3.0, 0.0, doc="min time between lane changes [s]")
+    brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
+    corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
+
+
+@dataclass(frozen=True)
+class Params:
+    """All parameters of a run, by section."""
+
+    field: FieldParams = dataclasses.field(default_factory=FieldParams)
+    road: RoadParams = dataclasses.field(default_factory=RoadParams)
+    controller: ControllerParams = dataclasses.field(default_factory=ControllerParams)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
+
+    def with_overrides(self, overrides: dict[str, Any]) -> Params:
+        """A copy with `section.key` overrides applied; values may be strings from the CLI."""
+        by_section: dict[str, dict[str, Any]] = {}
+        for dotted, raw in overrides.items():
+            section, key = split_key(dotted)
+            cls = type(getattr(self, section))
+            ftype = {f.name: f.type for f in dataclasses.fields(cls)}[key]
+            by_section.setdefault(section, {})[key] = _coerce(dotted, raw, ftype)
+        changes = {s: dataclasses.replace(getattr(self, s), **kv) for s, kv in by_section.items()}
+        return dataclasses.replace(self, **changes)
+
+
+SECTIONS = ("field", "road", "controller")
+
+
+def all_keys() -> list[str]:
+    """Every valid `section.key`."""
+    return [f"{s}.{f.name}" for s in SECTIONS
+            for f in dataclasses.fields(type(getattr(Params(), s)))]
+
+
+def split_key(dotted: str) -> tuple[str, str]:
+    """Check `section.key` against the dataclasses; UsageError with a suggestion otherwise."""
+    keys = all_keys()
+    if dotted not in keys:
+        close = difflib.get_close_matches(dotted, keys, n=1, cutoff=0.6)
+        hint = f"did you mean {close[0]}?" if close else f"valid keys: {', '.join(keys)}"
+        raise UsageError(f"unknown parameter {dotted!r}; {hint}")
+    section, key = dotted.split(".", 1)
+    return section, key
+
+
+def _coerce(dotted: str, raw: Any, ftype: Any) -> Any:
+    """Turn a CLI/TOML value into the field's type, or raise UsageError."""
+    want_bool = ftype in (bool, "bool")
+    if want_bool:
+        if isinstance(raw, bool):
+            return raw
+        text = str(raw).strip().lower()
+        if text in ("true", "1", "yes", "on"):
+            return True
+        if text in ("false", "0", "no", "off"):
+            return False
+        raise UsageError(f"{dotted}={raw!r} is not a boolean; allowed: true or false")
+    if isinstance(raw, bool):
+        raise UsageError(f"{dotted}={raw!r} is not a number; allowed: a finite number")
+    try:
+        return float(raw)
+    except (TypeError, ValueError):
+        raise UsageError(f"{dotted}={raw!r} is not a number; allowed: a finite number") from None
+
+
+def parse_assignment(text: str) -> tuple[str, str]:
+    """`key=value` -> (key, value); UsageError if there is no '='."""
+    if "=" not in text:
+        raise UsageError(f"--set {text!r} is not key=value (e.g. field.kv=0.2)")
+    key, value = text.split("=", 1)
+    return key.strip(), value.strip()
