@@ -1,0 +1,71 @@
+"""Run one episode: env + driver + seed -> metrics. A plain documented function."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from apf_highway.controller import APFController
+from apf_highway.errors import UsageError
+from apf_highway.fields import SHAPES
+from apf_highway.metrics import EpisodeMetrics, MetricsRecorder
+from apf_highway.params import Params
+
+CONTROLLERS = (*SHAPES, "idm-mobil")
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """Everything that determines an episode (timing aside)."""
+
+    env: str
+    controller: str
+    seed: int
+    density: float | None = None
+    params: Params = Params()
+
+
+def make_driver(name: str, params: Params):
+    """A driver by controller name: an APFController shape or the IDM+MOBIL reference."""
+    if name == "idm-mobil":
+        from apf_highway.highway import IDMReference
+
+        return IDMReference(params.controller.v_des_mps)
+    if name not in SHAPES:
+        raise UsageError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
+    return APFController(name, params)
+
+
+def run_episode(spec: EpisodeSpec, render: bool = False,
+                on_frame: Callable | None = None) -> EpisodeMetrics:
+    """Drive one episode to its end (crash or time limit) and return its metrics.
+
+    The seed flows through `env.reset(seed=...)`. With `render`, `on_frame(env, driver)` is called
+    after reset and after every step (every simulation frame: policy = simulation frequency).
+    """
+    from apf_highway.highway import make_env
+
+    driver = make_driver(spec.controller, spec.params)
+    env = make_env(spec.env, density=spec.density, render=render)
+    try:
+        obs, _ = env.reset(seed=spec.seed)
+        driver.reset(env)
+        core = env.unwrapped
+        recorder = MetricsRecorder(1.0 / core.config["policy_frequency"])
+        if on_frame:
+            on_frame(env, driver)
+        done = False
+        while not done:
+            t0 = time.perf_counter()
+            action = driver.act(obs)
+            t1 = time.perf_counter()
+            obs, _, terminated, truncated, _ = env.step(action)
+            t2 = time.perf_counter()
+            recorder.update(core, t1 - t0, t2 - t1)
+            if on_frame:
+                on_frame(env, driver)
+            done = terminated or truncated
+        return recorder.result()
+    finally:
+        env.close()

@@ -1,0 +1,116 @@
+"""Episode metrics from the simulator's ground truth (DESIGN.md section 3 definitions).
+
+`MetricsRecorder.update(core_env)` after every step reads the ego and its neighbours from the
+highway-env road (not from the observation), so metrics do not depend on what a driver perceives.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from apf_highway.lane_frame import to_lane_frame
+
+TTC_CAP_S = 99.0
+GAP_SEARCH_RADIUS_M = 60.0
+
+
+@dataclass(frozen=True)
+class EpisodeMetrics:
+    """One episode's outcome. Speeds [m/s], distances [m], times [s], jerk [m/s^3]."""
+
+    crashed: bool
+    offroad: bool
+    sim_time_s: float
+    distance_m: float
+    mean_speed_mps: float
+    min_ttc_s: float
+    min_gap_m: float
+    rms_jerk_mps3: float
+    lane_changes: int
+    controller_us: float
+    env_step_us: float
+    steps: int
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class MetricsRecorder:
+    """Accumulates per-step quantities of the ego; `result()` summarises them."""
+
+    def __init__(self, dt_s: float) -> None:
+        self.dt = dt_s
+        self.crashed = self.offroad = False
+        self.speeds: list[float] = []
+        self.min_ttc = TTC_CAP_S
+        self.min_gap = float("inf")
+        self.lane_changes = 0
+        self.last_lane = None
+        self.controller_s: list[float] = []
+        self.env_step_s: list[float] = []
+
+    def update(self, core, controller_s: float | None = None, env_step_s: float | None = None
+               ) -> None:
+        ego = core.vehicle
+        lane = ego.lane
+        self.crashed |= bool(ego.crashed)
+        self.offroad |= not bool(ego.on_road)
+        s_ego, _ = lane.local_coordinates(ego.position)
+        heading_err = ego.heading - lane.heading_at(s_ego)
+        self.speeds.append(float(ego.speed * np.cos(heading_err)))
+        self._neighbours(core, ego, lane)
+        index = ego.lane_index
+        if self.last_lane is not None and index[:2] == self.last_lane[:2] \
+                and index[2] != self.last_lane[2]:
+            self.lane_changes += 1
+        self.last_lane = index
+        if controller_s is not None:
+            self.controller_s.append(controller_s)
+        if env_step_s is not None:
+            self.env_step_s.append(env_step_s)
+
+    def _neighbours(self, core, ego, lane) -> None:
+        others = [v for v in core.road.vehicles if v is not ego
+                  and np.linalg.norm(v.position - ego.position) < GAP_SEARCH_RADIUS_M]
+        if others:
+            pos = np.array([v.position for v in [ego, *others]])
+            vel = np.array([v.velocity for v in [ego, *others]])
+            sd, v_sd = to_lane_frame(lane, pos, vel)
+            rel = sd[1:] - sd[0]
+            box = np.maximum(np.abs(rel) - [ego.LENGTH, ego.WIDTH], 0.0)
+            self.min_gap = min(self.min_gap, float(np.hypot(box[:, 0], box[:, 1]).min()))
+        front, _ = core.road.neighbour_vehicles(ego, ego.lane_index)
+        if front is not None:
+            s_front, _ = lane.local_coordinates(front.position)
+            gap = s_front - s_ego_of(lane, ego) - (ego.LENGTH + front.LENGTH) / 2
+            closing = ego.speed - front.speed * np.cos(front.heading - ego.heading)
+            if closing > 1e-6:
+                self.min_ttc = min(self.min_ttc, max(gap, 0.0) / closing)
+
+    def result(self) -> EpisodeMetrics:
+        speeds = np.array(self.speeds) if self.speeds else np.zeros(1)
+        accel = np.diff(speeds) / self.dt
+        jerk = np.diff(accel) / self.dt
+        return EpisodeMetrics(
+            crashed=self.crashed, offroad=self.offroad,
+            sim_time_s=len(self.speeds) * self.dt,
+            distance_m=float(speeds.sum() * self.dt),
+            mean_speed_mps=float(speeds.mean()),
+            min_ttc_s=float(min(self.min_ttc, TTC_CAP_S)),
+            min_gap_m=float(self.min_gap if np.isfinite(self.min_gap) else 999.0),
+            rms_jerk_mps3=float(np.sqrt(np.mean(jerk**2))) if jerk.size else 0.0,
+            lane_changes=self.lane_changes,
+            controller_us=_median_us(self.controller_s),
+            env_step_us=_median_us(self.env_step_s),
+            steps=len(self.speeds),
+        )
+
+
+def s_ego_of(lane, vehicle) -> float:
+    return float(lane.local_coordinates(vehicle.position)[0])
+
+
+def _median_us(samples: list[float]) -> float:
+    return float(np.median(samples) * 1e6) if samples else 0.0
