@@ -8,7 +8,8 @@ Every shape runs through the same code; only `shape` changes the obstacle field.
 3. lane selection (`lane_selection`): the lane to drive in, from free speed and lane potential;
 4. longitudinal: desired-speed term + obstacle braking k_long * phi(eta) for cars in the ego's
    path (by depth in the field, not by the gradient's length, so a needle-shaped ellipse brakes as
-   hard as a round one), capped by the braking authority c^2 / (2 gap) on the closing speed c;
+   hard as a round one), then the braking authority: once stopping short of a car in the path
+   needs more than `brake_engage_mps2`, the ego brakes at least c^2 / (2 gap) (closing speed c);
 5. lateral: lane attraction to the target lane + the obstacles' lateral force, which may shift
    the reference inside the lane by at most `road.max_in_lane_offset_m` (leaving a lane is a lane
    decision, never a push), + road-edge barrier -> lateral speed -> heading reference ->
@@ -125,8 +126,9 @@ class APFController:
             gap = -r[ahead, 0] - fp.length_m
             closing = v_s - scene.obs_v[ahead, 0]
             room = np.maximum(gap - cp.brake_gap_min_m, 0.1)
-            needed = np.where(closing > 0, -closing**2 / (2 * room), np.inf)
-            accel = min(accel, float(needed.min()))
+            needed = float(np.where(closing > 0, -closing**2 / (2 * room), np.inf).min())
+            if needed < -cp.brake_engage_mps2:
+                accel = min(accel, needed)
         return float(max(accel, -cp.b_max_mps2))
 
     def _steering(self, scene: Scene, obstacle_force_d: float, d_target: float) -> float:

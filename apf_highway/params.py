@@ -125,6 +125,7 @@ class ControllerParams(_Validated):
                             doc="lane change: max braking imposed on the new follower [m/s^2]")
     lane_change_cooldown_s: float = _p(3.0, 0.0, doc="min time between lane changes [s]")
     brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
+    brake_engage_mps2: float = _p(1.0, 0.0, doc="braking authority engages above this need [m/s^2]")
     corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
 
 

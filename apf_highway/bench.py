@@ -1,0 +1,268 @@
+"""Benchmarks and sweeps: experiment -> grid of episodes -> results store -> exports.
+
+An experiment (TOML file and/or CLI flags, flags win) names envs, controllers, seeds, densities
+and a parameter grid (`sweep`: key -> list of values; several keys form their product).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+import sys
+import time
+import tomllib
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
+from apf_highway.errors import UsageError
+from apf_highway.params import Params, split_key
+from apf_highway.store import ResultsStore, canonical_params
+
+EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "workers",
+                   "backend", "description")
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """What a bench runs. seeds: explicit list; sweep: key -> values (grid); fixed: key -> value."""
+
+    envs: tuple[str, ...] = ("highway-fast-v0",)
+    controllers: tuple[str, ...] = CONTROLLERS
+    seeds: tuple[int, ...] = tuple(range(1000, 1010))
+    densities: tuple[float | None, ...] = (None,)
+    fixed: dict = field(default_factory=dict)
+    sweep: dict = field(default_factory=dict)
+    description: str = ""
+
+    def grid(self) -> list[dict]:
+        """Every parameter override dict of the sweep (one empty dict without a sweep)."""
+        keys = sorted(self.sweep)
+        combos = itertools.product(*(self.sweep[k] for k in keys))
+        return [{**self.fixed, **dict(zip(keys, c, strict=True))} for c in combos]
+
+    def specs(self) -> Iterator[tuple[tuple, EpisodeSpec]]:
+        """(store key, spec) of every episode, in a stable order."""
+        from apf_highway.highway import default_config
+
+        for env, density, overrides, controller, seed in itertools.product(
+                self.envs, self.densities, self.grid(), self.controllers, self.seeds):
+            params = Params().with_overrides(overrides)
+            dens = density if density is not None else default_config(env).get(
+                "vehicles_density", 0.0)
+            key = (controller, env, float(dens), canonical_params(overrides), int(seed))
+            yield key, EpisodeSpec(env, controller, int(seed), density, params)
+
+    def fingerprint(self) -> str:
+        return json.dumps({"envs": self.envs, "controllers": self.controllers,
+                           "densities": self.densities, "fixed": self.fixed,
+                           "sweep": self.sweep}, sort_keys=True, default=str)
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """'A:B' -> A..B-1 (a Python range); '1,4,9' -> those seeds. UsageError if empty or bad."""
+    text = str(text).strip()
+    try:
+        if ":" in text:
+            lo, hi = (int(p) for p in text.split(":", 1))
+            seeds = tuple(range(lo, hi))
+        else:
+            seeds = tuple(int(p) for p in text.split(",") if p.strip())
+    except ValueError:
+        raise UsageError(f"--seeds {text!r} is not A:B or a comma list of integers") from None
+    if not seeds:
+        raise UsageError(f"--seeds {text!r} is empty; use A:B with A < B, e.g. 1000:1020")
+    if any(s < 0 for s in seeds):
+        raise UsageError(f"--seeds {text!r} has a negative seed; seeds are >= 0")
+    return seeds
+
+
+def parse_values(key: str, text) -> list:
+    """A sweep value list: TOML list, or CLI 'v1,v2'. Each value is validated against key."""
+    values = text if isinstance(text, list) else [v for v in str(text).split(",") if v != ""]
+    if not values:
+        raise UsageError(f"--set {key}= has no value")
+    for v in values:  # validate each value now, so a bad one fails before any episode runs
+        Params().with_overrides({key: v})
+    return values
+
+
+def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict]:
+    """Experiment from an optional TOML file, then CLI overrides (None = not given).
+
+    Returns the experiment and the run options (workers, backend) found in the file.
+    """
+    data: dict = {}
+    if path:
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except OSError as exc:
+            raise UsageError(f"cannot read experiment file {path}: {exc.strerror}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise UsageError(f"malformed experiment file {path}: {exc}") from None
+        unknown = set(data) - set(EXPERIMENT_KEYS)
+        if unknown:
+            raise UsageError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; valid: "
+                             f"{', '.join(EXPERIMENT_KEYS)}")
+    merged = {**data, **{k: v for k, v in overrides.items() if v is not None}}
+    exp = Experiment()
+    if "envs" in merged:
+        exp = replace(exp, envs=tuple(_as_list(merged["envs"])))
+    if "controllers" in merged:
+        exp = replace(exp, controllers=tuple(_as_list(merged["controllers"])))
+    if "seeds" in merged:
+        seeds = merged["seeds"]
+        exp = replace(exp, seeds=parse_seeds(seeds if isinstance(seeds, str)
+                                             else ",".join(map(str, seeds))))
+    if "densities" in merged:
+        exp = replace(exp, densities=tuple(_density(d) for d in _as_list(merged["densities"])))
+    fixed, sweep = {}, {}
+    for key, value in {**data.get("set", {}), **(overrides.get("set") or {})}.items():
+        split_key(key)
+        values = parse_values(key, value)
+        if len(values) == 1:
+            fixed[key] = values[0]
+        else:
+            sweep[key] = values
+    for key, values in data.get("sweep", {}).items():
+        split_key(key)
+        sweep[key] = parse_values(key, values)
+    exp = replace(exp, fixed=fixed, sweep=sweep, description=data.get("description", ""))
+    _check_names(exp)
+    return exp, {"workers": merged.get("workers"), "backend": merged.get("backend")}
+
+
+def _as_list(value) -> list:
+    return value if isinstance(value, list) else [v for v in str(value).split(",") if v]
+
+
+def _density(value) -> float:
+    try:
+        d = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"--density {value!r} is not a number") from None
+    if not d > 0:
+        raise UsageError(f"--density {value!r} must be > 0")
+    return d
+
+
+def _check_names(exp: Experiment) -> None:
+    from apf_highway.highway import ENVS
+
+    for c in exp.controllers:
+        if c not in CONTROLLERS:
+            raise UsageError(f"unknown controller {c!r}; valid: {', '.join(CONTROLLERS)}")
+    for e in exp.envs:
+        if e not in ENVS:
+            raise UsageError(f"unknown env {e!r}; valid: {', '.join(ENVS)}")
+
+
+def _run_one(item: tuple[tuple, EpisodeSpec]) -> tuple[tuple, object, str | None]:
+    """Worker: run one episode, never raise (the error is returned and stored)."""
+    key, spec = item
+    try:
+        return key, run_episode(spec), None
+    except Exception as exc:  # noqa: BLE001 - a failed episode must not stop the sweep
+        return key, None, f"{type(exc).__name__}: {exc}"
+
+
+class Progress:
+    """Episodes done, rate and ETA: a bar on a terminal, plain lines otherwise."""
+
+    def __init__(self, total: int, stream=sys.stderr) -> None:
+        self.total, self.done, self.failed = total, 0, 0
+        self.start = time.monotonic()
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.last_line = 0.0
+
+    def step(self, failed: bool) -> None:
+        self.done += 1
+        self.failed += int(failed)
+        elapsed = time.monotonic() - self.start
+        rate = self.done / max(elapsed, 1e-9)
+        eta = (self.total - self.done) / max(rate, 1e-9)
+        text = (f"{self.done}/{self.total} episodes, {rate * 60:.1f}/min, ETA {eta:.0f} s"
+                + (f", {self.failed} failed" if self.failed else ""))
+        if self.tty:
+            width = 30
+            filled = int(width * self.done / max(self.total, 1))
+            self.stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {text}")
+            if self.done == self.total:
+                self.stream.write("\n")
+        elif self.done == self.total or time.monotonic() - self.last_line > 10:
+            self.stream.write(text + "\n")
+            self.last_line = time.monotonic()
+        self.stream.flush()
+
+
+def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: str = "local",
+              ray_address: str | None = None, force: bool = False, quiet: bool = False) -> dict:
+    """Run every episode of `exp` not yet in out/results.sqlite, then write the exports.
+
+    Returns counts: {'total', 'skipped', 'ran', 'failed', 'wall_s'}.
+    """
+    from apf_highway.exports import write_exports
+
+    out = Path(out)
+    workers = workers or os.cpu_count() or 1
+    if workers < 1:
+        raise UsageError(f"--workers {workers} must be >= 1")
+    if backend not in ("local", "ray"):
+        raise UsageError(f"--backend {backend!r}; valid: local, ray")
+    with ResultsStore(out / "results.sqlite") as store:
+        previous = store.get_meta("experiment")
+        if previous is not None and previous != exp.fingerprint() and not force:
+            raise UsageError(f"{out} holds results of a different experiment; use another --out "
+                             "or --force to add to it")
+        store.set_meta("experiment", exp.fingerprint())
+        done = store.done_keys()
+        todo = [(k, s) for k, s in exp.specs() if k not in done]
+        total = len(todo) + len(done & {k for k, _ in exp.specs()})
+        progress = Progress(len(todo), stream=open(os.devnull, "w") if quiet else sys.stderr)
+        t0 = time.monotonic()
+        failed = 0
+        runner = _run_ray if backend == "ray" else _run_local
+        for key, metrics, error in runner(todo, workers, ray_address):
+            store.record(key, metrics, error)
+            failed += error is not None
+            progress.step(error is not None)
+        wall = time.monotonic() - t0
+        write_exports(store, out, exp)
+    return {"total": total, "skipped": total - len(todo), "ran": len(todo), "failed": failed,
+            "wall_s": wall}
+
+
+def _run_local(todo: list, workers: int, _address) -> Iterable:
+    if workers == 1 or len(todo) <= 1:
+        yield from map(_run_one, todo)
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        pending = {pool.submit(_run_one, item) for item in todo[: 2 * workers]}
+        queue = iter(todo[2 * workers:])
+        while pending:
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                yield fut.result()
+                nxt = next(queue, None)
+                if nxt is not None:
+                    pending.add(pool.submit(_run_one, nxt))
+
+
+def _run_ray(todo: list, workers: int, address: str | None) -> Iterable:
+    try:
+        import ray
+    except ImportError:
+        raise UsageError("--backend ray needs Ray: pip install '.[ray]'") from None
+    if not ray.is_initialized():
+        ray.init(address=address, num_cpus=None if address else workers,
+                 include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(_run_one)
+    refs = [remote.remote(item) for item in todo]
+    while refs:
+        ready, refs = ray.wait(refs, num_returns=1)
+        yield ray.get(ready[0])

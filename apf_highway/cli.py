@@ -1,0 +1,201 @@
+"""`apf-highway` command line: parses arguments and hands over to library functions.
+
+Exit codes: 0 success, 2 bad input (one line on stderr, no traceback), 1 anything else.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+from apf_highway.errors import UsageError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad arguments as one line (exit 2) instead of usage + error."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _set_pairs(items: list[str] | None) -> dict[str, str]:
+    from apf_highway.params import parse_assignment, split_key
+
+    pairs = {}
+    for item in items or []:
+        key, value = parse_assignment(item)
+        split_key(key)
+        pairs[key] = value
+    return pairs
+
+
+def cmd_episode(args) -> int:
+    from apf_highway.episode import EpisodeSpec, run_episode
+    from apf_highway.params import Params
+
+    overrides = _set_pairs(args.set)
+    if any("," in v for v in overrides.values()):
+        raise UsageError("episode takes one value per --set key; sweeps belong to bench")
+    spec = EpisodeSpec(args.env, args.controller, args.seed, args.density,
+                       Params().with_overrides(overrides))
+    _check_episode_names(spec)
+    if args.seed < 0:
+        raise UsageError(f"--seed {args.seed} must be >= 0")
+    if args.video:
+        from apf_highway.video import record_episode
+
+        metrics, timing = record_episode(spec, Path(args.video), overlay=not args.no_overlay)
+        metrics = {**metrics.to_dict(), **timing}
+    else:
+        metrics = run_episode(spec).to_dict()
+    if args.json:
+        print(json.dumps({"env": spec.env, "controller": spec.controller, "seed": spec.seed,
+                          "density": spec.density, "params": overrides, **metrics}))
+    else:
+        print(f"{spec.controller} on {spec.env}, seed {spec.seed}"
+              + (f", density {spec.density:g}" if spec.density else ""))
+        for key, value in metrics.items():
+            print(f"  {key:16s} {value:.3f}" if isinstance(value, float) else
+                  f"  {key:16s} {value}")
+    return 0
+
+
+def _check_episode_names(spec) -> None:
+    from apf_highway.episode import CONTROLLERS
+    from apf_highway.highway import ENVS
+
+    if spec.controller not in CONTROLLERS:
+        raise UsageError(f"unknown controller {spec.controller!r}; valid: "
+                         f"{', '.join(CONTROLLERS)}")
+    if spec.env not in ENVS:
+        raise UsageError(f"unknown env {spec.env!r}; valid: {', '.join(ENVS)}")
+    if spec.density is not None and not spec.density > 0:
+        raise UsageError(f"--density {spec.density!r} must be > 0")
+
+
+def cmd_bench(args) -> int:
+    from apf_highway.bench import load_experiment, run_bench
+
+    flags = {"envs": args.env, "controllers": args.controllers, "seeds": args.seeds,
+             "densities": args.density, "set": _sweep_pairs(args.set)}
+    exp, options = load_experiment(args.experiment, flags)
+    workers = args.workers or options.get("workers")
+    backend = args.backend or options.get("backend") or "local"
+    result = run_bench(exp, Path(args.out), workers=workers, backend=backend,
+                       ray_address=args.ray_address, force=args.force, quiet=args.quiet)
+    print(f"{result['ran']} episodes run, {result['skipped']} already done, "
+          f"{result['failed']} failed, {result['wall_s']:.1f} s; tables in {args.out}")
+    summary = Path(args.out) / "summary.md"
+    if summary.exists() and not args.quiet:
+        print(summary.read_text(), end="")
+    return 1 if result["failed"] else 0
+
+
+def _sweep_pairs(items: list[str] | None) -> dict[str, str] | None:
+    from apf_highway.params import parse_assignment
+
+    if not items:
+        return None
+    return dict(parse_assignment(i) for i in items)
+
+
+def cmd_paper(args) -> int:
+    from apf_highway.paper import run_paper
+
+    out = run_paper(Path(args.out), Path(args.experiment) if args.experiment else None)
+    print(out.read_text(), end="")
+    return 0
+
+
+def cmd_video(args) -> int:
+    from apf_highway.episode import EpisodeSpec
+    from apf_highway.params import Params
+    from apf_highway.video import record_comparison
+
+    params = Params().with_overrides(_set_pairs(args.set))
+    names = [c for c in args.controllers.split(",") if c]
+    specs = [EpisodeSpec(args.env, c, args.seed, args.density, params) for c in names]
+    for spec in specs:
+        _check_episode_names(spec)
+    for path in record_comparison(specs, Path(args.out), overlay=not args.no_overlay):
+        print(path)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="apf-highway", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    ep = sub.add_parser("episode", help="run one episode and print its metrics",
+                        description="Run one highway-env episode with one controller.")
+    ep.add_argument("--env", default="highway-fast-v0")
+    ep.add_argument("--controller", default="focal-relative")
+    ep.add_argument("--seed", type=int, default=1000)
+    ep.add_argument("--density", type=float)
+    ep.add_argument("--set", action="append", metavar="KEY=VALUE")
+    ep.add_argument("--video", metavar="PATH", help="record to PATH (.mp4 or .gif)")
+    ep.add_argument("--no-overlay", action="store_true", help="video without the field overlay")
+    ep.add_argument("--json", action="store_true", help="one JSON object instead of a table")
+    ep.set_defaults(func=cmd_episode)
+
+    be = sub.add_parser("bench", help="run a benchmark or sweep into a resumable results store",
+                        description="Run every episode of an experiment (file and/or flags) "
+                                    "not yet in OUT/results.sqlite, then write tables and plots.")
+    be.add_argument("experiment", nargs="?", help="experiment TOML file")
+    be.add_argument("--env", action="append")
+    be.add_argument("--controllers")
+    be.add_argument("--seeds", help="A:B (range) or a,b,c")
+    be.add_argument("--density", action="append")
+    be.add_argument("--set", action="append", metavar="KEY=V1[,V2...]")
+    be.add_argument("--workers", type=int)
+    be.add_argument("--backend", choices=("local", "ray"))
+    be.add_argument("--ray-address")
+    be.add_argument("--force", action="store_true", help="add to an OUT of another experiment")
+    be.add_argument("--quiet", action="store_true")
+    be.add_argument("--out", required=True)
+    be.set_defaults(func=cmd_bench)
+
+    pa = sub.add_parser("paper", help="reproduce the paper's Figures 2-6 with metrics",
+                        description="Run the point-robot scenarios of experiments/paper.toml.")
+    pa.add_argument("--experiment", help="scenario file (default: the packaged paper.toml)")
+    pa.add_argument("--out", required=True)
+    pa.set_defaults(func=cmd_paper)
+
+    vi = sub.add_parser("video", help="record one seed with several controllers",
+                        description="Record the same seed with each controller, plus a "
+                                    "stacked comparison of the first two.")
+    vi.add_argument("--env", default="highway-v0")
+    vi.add_argument("--controllers", default="focal-relative,centred-ellipse")
+    vi.add_argument("--seed", type=int, default=1000)
+    vi.add_argument("--density", type=float)
+    vi.add_argument("--set", action="append", metavar="KEY=VALUE")
+    vi.add_argument("--no-overlay", action="store_true")
+    vi.add_argument("--out", required=True)
+    vi.set_defaults(func=cmd_video)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    if os.environ.get("SDL_VIDEODRIVER", "dummy") == "dummy":  # 'dummy' renders black frames
+        os.environ["SDL_VIDEODRIVER"] = "offscreen"
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except UsageError as exc:
+        print(f"apf-highway: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("apf-highway: interrupted; finished episodes are kept", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - one line, not a traceback
+        print(f"apf-highway: {type(exc).__name__}: {exc}", file=sys.stderr)
+        if os.environ.get("APF_HIGHWAY_DEBUG"):
+            raise
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

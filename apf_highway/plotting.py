@@ -1,0 +1,102 @@
+"""Figures from data. Nothing here plots on import or calls plt.show(); each function takes data
+and returns a matplotlib Figure (Agg backend, so it works without a display)."""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+COLOURS = {"circular": "tab:gray", "centred-ellipse": "tab:blue", "focal-obstacle": "tab:orange",
+           "focal-relative": "tab:red", "idm-mobil": "tab:green"}
+
+
+def close(fig) -> None:
+    plt.close(fig)
+
+
+def _label(s: dict) -> str:
+    parts = [s["controller"], s["env"].replace("-v0", ""), f"d={s['density']:g}"]
+    if s["params"] not in ("{}", ""):
+        parts.append(s["params"].strip("{}").replace('"', ""))
+    return " ".join(parts)
+
+
+def collision_and_speed(summary: list[dict]):
+    """Collision rate (Wilson 95 %) and mean speed (t 95 %) per group, side by side."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 0.45 * len(summary) + 1.8), sharey=True)
+    y = np.arange(len(summary))
+    labels = [_label(s) for s in summary]
+    colours = [COLOURS.get(s["controller"], "k") for s in summary]
+    rate = np.array([s["collision_rate"] for s in summary]) * 100
+    lo = rate - np.array([s["collision_ci_low"] for s in summary]) * 100
+    hi = np.array([s["collision_ci_high"] for s in summary]) * 100 - rate
+    axes[0].barh(y, rate, color=colours, xerr=[lo, hi], capsize=3)
+    axes[0].set_xlabel("collision rate [%] (Wilson 95 %)")
+    speed = np.array([s["mean_speed_mps"] for s in summary])
+    s_lo = speed - np.array([s["mean_speed_ci_low"] for s in summary])
+    s_hi = np.array([s["mean_speed_ci_high"] for s in summary]) - speed
+    axes[1].barh(y, speed, color=colours, xerr=[s_lo, s_hi], capsize=3)
+    axes[1].set_xlabel("mean forward speed [m/s] (95 %)")
+    axes[1].set_xlim(max(0.0, speed.min() - 5), speed.max() + 2)
+    axes[0].set_yticks(y, labels)
+    axes[0].invert_yaxis()
+    fig.tight_layout()
+    return fig
+
+
+def speed_vs_safety(summary: list[dict]):
+    """Mean speed against collision rate, one point per group."""
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for s in summary:
+        ax.errorbar(100 * s["collision_rate"], s["mean_speed_mps"],
+                    xerr=[[100 * (s["collision_rate"] - s["collision_ci_low"])],
+                          [100 * (s["collision_ci_high"] - s["collision_rate"])]],
+                    yerr=[[s["mean_speed_mps"] - s["mean_speed_ci_low"]],
+                          [s["mean_speed_ci_high"] - s["mean_speed_mps"]]],
+                    fmt="o", color=COLOURS.get(s["controller"], "k"), capsize=3)
+        ax.annotate(_label(s), (100 * s["collision_rate"], s["mean_speed_mps"]), fontsize=7,
+                    xytext=(4, 3), textcoords="offset points")
+    ax.set_xlabel("collision rate [%]")
+    ax.set_ylabel("mean forward speed [m/s]")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def sweep_figure(summary: list[dict], key: str):
+    """Each metric against the swept parameter `key`, one line per (controller, env, density)."""
+    metrics = [("collision_rate", "collision rate"), ("mean_speed_mps", "mean speed [m/s]"),
+               ("min_ttc_s", "median min TTC [s]"), ("rms_jerk_mps3", "RMS jerk [m/s^3]"),
+               ("lane_changes", "lane changes / episode")]
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.4))
+    lines = defaultdict(list)
+    for s in summary:
+        value = json.loads(s["params"]).get(key)
+        if value is not None:
+            lines[(s["controller"], s["env"], s["density"])].append((float(value), s))
+    for (controller, env, density), pts in sorted(lines.items()):
+        pts.sort(key=lambda p: p[0])
+        x = [p[0] for p in pts]
+        for ax, (m, title) in zip(axes, metrics, strict=True):
+            ax.plot(x, [p[1][m] for p in pts], "o-", color=COLOURS.get(controller),
+                    label=f"{controller} {env} d={density:g}")
+            ax.set_xlabel(key)
+            ax.set_title(title, fontsize=9)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def bench_figures(summary: list[dict], rows: list[dict], experiment=None) -> dict:
+    """name.png -> Figure for a bench: intervals, scatter, and one sweep plot per swept key."""
+    figures = {"collision_speed.png": collision_and_speed(summary),
+               "speed_vs_safety.png": speed_vs_safety(summary)}
+    for key in (experiment.sweep if experiment is not None else {}):
+        figures[f"sweep_{key.replace('.', '_')}.png"] = sweep_figure(summary, key)
+    return figures
