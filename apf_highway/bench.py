@@ -170,6 +170,17 @@ def _run_one(item: tuple[tuple, EpisodeSpec]) -> tuple[tuple, object, str | None
         return key, None, f"{type(exc).__name__}: {exc}"
 
 
+class _Null:
+    """A stream that swallows progress output (--quiet)."""
+
+    def write(self, _text: str) -> None: ...
+
+    def flush(self) -> None: ...
+
+    def isatty(self) -> bool:
+        return False
+
+
 class Progress:
     """Episodes done, rate and ETA: a bar on a terminal, plain lines otherwise."""
 
@@ -223,7 +234,7 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
         done = store.done_keys()
         todo = [(k, s) for k, s in exp.specs() if k not in done]
         total = len(todo) + len(done & {k for k, _ in exp.specs()})
-        progress = Progress(len(todo), stream=open(os.devnull, "w") if quiet else sys.stderr)
+        progress = Progress(len(todo), stream=_Null() if quiet else sys.stderr)
         t0 = time.monotonic()
         failed = 0
         runner = _run_ray if backend == "ray" else _run_local

@@ -94,7 +94,7 @@ class APFController:
 
     def decide(self, scene: Scene) -> Decision:
         """Forces and commands for one scene (pure given the selector's lane state)."""
-        fp, rp, cp = self.params.field, self.params.road, self.params.controller
+        fp = self.params.field
         geo = fields.geometry(self.shape, scene.obs_v, scene.ego_v, fp)
         s_ego, d_ego = scene.ego_sd
         points = np.column_stack([np.full(len(scene.lane_d) + 1, s_ego),

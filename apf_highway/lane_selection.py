@@ -61,13 +61,14 @@ def is_safe(nb: Neighbours, v_ego: float, params: ControllerParams) -> bool:
     """Safe to be in this lane now: gaps above a time gap, and the closing speeds can be absorbed
     (the ego brakes at most b_safe behind the new leader, the new follower likewise)."""
     g0 = params.safe_gap_min_m
+
+    def absorbable(closing: float, gap: float) -> bool:
+        return closing <= 0 or closing**2 / (2 * max(gap - g0, 0.1)) <= params.b_safe_mps2
+
     front_ok = nb.gap_front >= g0 + params.safe_gap_front_s * v_ego
-    if front_ok and v_ego > nb.v_front:
-        front_ok = (v_ego - nb.v_front) ** 2 / (2 * max(nb.gap_front - g0, 0.1)) <= params.b_safe_mps2
     rear_ok = nb.gap_rear >= g0 + params.safe_gap_rear_s * nb.v_rear
-    if rear_ok and nb.v_rear > v_ego:
-        rear_ok = (nb.v_rear - v_ego) ** 2 / (2 * max(nb.gap_rear - g0, 0.1)) <= params.b_safe_mps2
-    return bool(front_ok and rear_ok)
+    return bool(front_ok and rear_ok and absorbable(v_ego - nb.v_front, nb.gap_front)
+                and absorbable(nb.v_rear - v_ego, nb.gap_rear))
 
 
 class LaneSelector:
@@ -96,7 +97,8 @@ class LaneSelector:
                 self.target, self.origin = self.origin, None  # abort back to where we came from
             return scene.lanes.index(self.target)
         self.origin = None
-        if not self.params.lane_change or t - self.last_change_t < self.params.lane_change_cooldown_s:
+        cooling_down = t - self.last_change_t < self.params.lane_change_cooldown_s
+        if not self.params.lane_change or cooling_down:
             return target_pos
         costs = self._costs(scene, lane_potential)
         best = target_pos
