@@ -50,22 +50,27 @@ def run_episode(spec: EpisodeSpec, render: bool = False,
     env = make_env(spec.env, density=spec.density, render=render)
     try:
         obs, _ = env.reset(seed=spec.seed)
-        driver.reset(env)
-        core = env.unwrapped
-        recorder = MetricsRecorder(1.0 / core.config["policy_frequency"])
-        if on_frame:
-            on_frame(env, driver)
-        done = False
-        while not done:
-            t0 = time.perf_counter()
-            action = driver.act(obs)
-            t1 = time.perf_counter()
-            obs, _, terminated, truncated, _ = env.step(action)
-            t2 = time.perf_counter()
-            recorder.update(core, t1 - t0, t2 - t1)
-            if on_frame:
-                on_frame(env, driver)
-            done = terminated or truncated
-        return recorder.result()
+        return drive(env, driver, obs, on_frame)
     finally:
         env.close()
+
+
+def drive(env, driver, obs, on_frame: Callable | None = None) -> EpisodeMetrics:
+    """Reset `driver` on the (already reset) env and step until the episode ends."""
+    driver.reset(env)
+    core = env.unwrapped
+    recorder = MetricsRecorder(1.0 / core.config["policy_frequency"])
+    if on_frame:
+        on_frame(env, driver)
+    done = False
+    while not done:
+        t0 = time.perf_counter()
+        action = driver.act(obs)
+        t1 = time.perf_counter()
+        obs, _, terminated, truncated, _ = env.step(action)
+        t2 = time.perf_counter()
+        recorder.update(core, t1 - t0, t2 - t1)
+        if on_frame:
+            on_frame(env, driver)
+        done = terminated or truncated
+    return recorder.result()

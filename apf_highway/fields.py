@@ -171,3 +171,18 @@ def repulsive_potential(eta: np.ndarray, k_rep: float) -> np.ndarray:
 def repulsive_force(eta: np.ndarray, grad: np.ndarray, k_rep: float) -> np.ndarray:
     """F = -dU/dp_ego = k_rep phi(eta) grad eta, per obstacle. grad: (..., 2) [1/m]."""
     return (k_rep * repulsion_intensity(eta))[..., None] * grad
+
+
+def boundary(geo: Geometry, index: int, points: int = 120) -> np.ndarray:
+    """Offsets [m] from obstacle `index` to its field boundary (eta = 1), (points, 2), for drawing.
+
+    focal: rho(theta) = p / (1 - e cos theta) about the focus; centred: a cos t u + b sin t n.
+    """
+    theta = np.linspace(0.0, 2 * np.pi, points)
+    u = geo.axis[index]
+    n = np.array([-u[1], u[0]])
+    a, b = geo.a[index], geo.b[index]
+    if geo.focal:
+        rho = (b**2 / a) / (1.0 - geo.eccentricity[index] * np.cos(theta))
+        return rho[:, None] * (np.cos(theta)[:, None] * u + np.sin(theta)[:, None] * n)
+    return a * np.cos(theta)[:, None] * u + b * np.sin(theta)[:, None] * n

@@ -100,3 +100,35 @@ class IDMReference:
 
     def act(self, obs) -> np.ndarray:
         return np.zeros(self.size, dtype=np.float32)
+
+
+def staged_scene(env_id: str, ego: tuple[int, float, float],
+                 cars: list[tuple[int, float, float]], cut_in: dict | None = None,
+                 duration_s: float = 15.0, render: bool = False):
+    """A hand-built scene for behaviour checks on a straight highway: (env, first observation).
+
+    ego: (lane id, s [m], speed [m/s]); cars: (lane id, s, speed) of IDM cars that keep their
+    lane and speed; cut_in: {car position in `cars`: target lane id} for cars that change lane.
+    """
+    env = make_env(env_id, duration_s=duration_s, vehicles_count=0, render=render)
+    env.reset(seed=0)
+    core = env.unwrapped
+    road = core.road
+    (start, end) = next((a, b) for a, tos in road.network.graph.items() for b in tos)
+
+    def lane(i):
+        return road.network.get_lane((start, end, i))
+
+    vehicle = core.vehicle
+    lane_id, s, speed = ego
+    vehicle.position = lane(lane_id).position(s, 0.0)
+    vehicle.heading = lane(lane_id).heading_at(s)
+    vehicle.speed = speed
+    vehicle.on_state_update()
+    for k, (lane_id, s, speed) in enumerate(cars):
+        car = IDMVehicle(road, lane(lane_id).position(s, 0.0), lane(lane_id).heading_at(s), speed,
+                         target_speed=speed, enable_lane_change=False)
+        if cut_in and k in cut_in:
+            car.target_lane_index = (start, end, cut_in[k])
+        road.vehicles.append(car)
+    return env, core.observation_type.observe()

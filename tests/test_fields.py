@@ -180,3 +180,10 @@ def test_broadcasts_over_several_ego_positions():
         e1, g1 = fields.obstacle_eta(r[i], geo, 25.0, params)
         np.testing.assert_allclose(eta[i], e1)
         np.testing.assert_allclose(grad[i], g1)
+
+
+@pytest.mark.parametrize("shape", fields.SHAPES)
+def test_drawn_boundary_lies_on_eta_one(shape):
+    geo = _geo(shape, (4.0, 1.0), (1.0, -2.0))
+    eta, _ = fields.shape_eta(fields.boundary(geo, 0), geo)
+    np.testing.assert_allclose(eta, 1.0, rtol=1e-9)

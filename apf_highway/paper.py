@@ -1,0 +1,109 @@
+"""Reproduce the paper's Figures 2-6 on the point robot, with the numbers the paper lacks.
+
+`run_paper(out)` reads the scenario file (experiments/paper.toml), runs every figure's variants,
+and writes fig2.png ... fig6.png, kv_sweep.png, paper_metrics.csv and paper_metrics.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from apf_highway.errors import UsageError
+from apf_highway.exports import atomic_save_figure, atomic_write_text, csv_text
+from apf_highway.params import FieldParams
+from apf_highway.pointrobot import Obstacle, Robot, path_metrics, simulate
+
+DEFAULT_SCENARIOS = Path(__file__).resolve().parent.parent / "experiments" / "paper.toml"
+METRIC_COLUMNS = ("figure", "variant", "shape", "kv", "reached_goal", "collided",
+                  "time_to_goal_s", "path_length_m", "min_clearance_m", "max_abs_curvature_1pm",
+                  "mean_abs_curvature_1pm", "max_lateral_deviation_m")
+
+
+def load_scenarios(path: Path) -> dict:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as exc:
+        raise UsageError(f"cannot read scenario file {path}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"malformed scenario file {path}: {exc}") from None
+
+
+def _field_params(base: dict, kv: float | None) -> FieldParams:
+    known = {f.name for f in dataclasses.fields(FieldParams)}
+    unknown = set(base) - known
+    if unknown:
+        raise UsageError(f"unknown [field] key(s) {', '.join(sorted(unknown))} in the scenario "
+                         "file")
+    values = {k: float(v) for k, v in base.items()}
+    if kv is not None:
+        values["kv"] = float(kv)
+    return FieldParams(**values)
+
+
+def run_variant(data: dict, figure: dict, variant: dict) -> tuple[dict, object]:
+    """Simulate one variant of one figure: (metrics row, trajectory)."""
+    robot = Robot(**data.get("robot", {}))
+    params = _field_params(data.get("field", {}), variant.get("kv"))
+    obstacles = [Obstacle(p0=tuple(o["p0"]), v=tuple(o.get("v", (0.0, 0.0))),
+                          radius=o.get("radius", 0.5),
+                          waypoints=tuple(tuple(w) for w in o.get("waypoints", ())))
+                 for o in figure["obstacles"]]
+    traj = simulate(data["start"], data["goal"], obstacles, variant["shape"], params, robot)
+    radii = np.array([o.radius for o in obstacles])
+    row = {"figure": figure["id"], "variant": variant["label"], "shape": variant["shape"],
+           "kv": params.kv, **path_metrics(traj, data["start"], data["goal"], radii)}
+    return row, traj
+
+
+def run_paper(out: Path, scenarios: Path | None = None) -> Path:
+    """Run all figures and the K_v sweep; returns the path of paper_metrics.md."""
+    from apf_highway import paper_plots
+    from apf_highway.plotting import close
+
+    data = load_scenarios(scenarios or DEFAULT_SCENARIOS)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    by_id = {}
+    for figure in data["figure"]:
+        by_id[figure["id"]] = figure
+        runs = [run_variant(data, figure, v) for v in figure["variants"]]
+        rows.extend(r for r, _ in runs)
+        fig = paper_plots.figure_paths(data, figure, runs)
+        atomic_save_figure(fig, out / f"{figure['id']}.png")
+        close(fig)
+    sweep = data.get("kv_sweep")
+    if sweep:
+        figure = by_id[sweep["figure"]]
+        sweep_rows = [run_variant(data, figure, {"label": f"K_v = {kv:g}",
+                                                 "shape": "focal-relative", "kv": kv})[0]
+                      for kv in sweep["kv"]]
+        for r in sweep_rows:
+            r["figure"] = f"{figure['id']}-sweep"
+        rows.extend(sweep_rows)
+        fig = paper_plots.kv_sweep(sweep_rows)
+        atomic_save_figure(fig, out / "kv_sweep.png")
+        close(fig)
+    atomic_write_text(out / "paper_metrics.csv", csv_text(rows, METRIC_COLUMNS))
+    md = out / "paper_metrics.md"
+    atomic_write_text(md, metrics_markdown(rows))
+    return md
+
+
+def metrics_markdown(rows: list[dict]) -> str:
+    head = ("| figure | variant | reached | collided | time s | length m | min clearance m | "
+            "max curvature 1/m | mean curvature 1/m | max lateral dev. m |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in rows:
+        lines.append(
+            f"| {r['figure']} | {r['variant']} | {'yes' if r['reached_goal'] else 'no'} | "
+            f"{'yes' if r['collided'] else 'no'} | {r['time_to_goal_s']:.2f} | "
+            f"{r['path_length_m']:.2f} | {r['min_clearance_m']:.2f} | "
+            f"{r['max_abs_curvature_1pm']:.3f} | {r['mean_abs_curvature_1pm']:.3f} | "
+            f"{r['max_lateral_deviation_m']:.2f} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,93 @@
+"""Bench: seeds, grid expansion, intervals, store resume, failed episodes, exports."""
+
+import csv
+
+import pytest
+
+from apf_highway import bench
+from apf_highway.bench import Experiment, load_experiment, parse_seeds
+from apf_highway.errors import UsageError
+from apf_highway.exports import EPISODE_COLUMNS, SUMMARY_COLUMNS
+from apf_highway.metrics import EpisodeMetrics
+from apf_highway.stats import mean_interval, wilson_interval
+from apf_highway.store import ResultsStore
+
+
+def test_parse_seeds():
+    assert parse_seeds("3:6") == (3, 4, 5)
+    assert parse_seeds("1,4,9") == (1, 4, 9)
+    for bad in ("5:5", "6:3", "a:b", "", "-1:2"):
+        with pytest.raises(UsageError):
+            parse_seeds(bad)
+
+
+def test_wilson_and_mean_intervals_match_known_values():
+    # Wilson 95 % for 0/20: [0, 0.1611]; for 5/10: [0.2366, 0.7634] (standard tables).
+    assert wilson_interval(0, 20) == pytest.approx((0.0, 0.16113), abs=1e-4)
+    assert wilson_interval(5, 10) == pytest.approx((0.23659, 0.76341), abs=1e-4)
+    mean, low, high = mean_interval([1.0, 2.0, 3.0, 4.0, 5.0])
+    # t(0.975, 4) = 2.776, s = 1.5811, n = 5 -> half width 1.963.
+    assert (mean, low, high) == pytest.approx((3.0, 1.037, 4.963), abs=2e-3)
+
+
+def test_grid_expands_product_and_validates(tmp_path):
+    exp, _ = load_experiment(None, {"set": {"field.kv": "0,0.2", "field.b_m": "1,1.5",
+                                            "controller.v_des_mps": "28"},
+                                    "seeds": "0:2", "controllers": "focal-relative"})
+    grid = exp.grid()
+    assert len(grid) == 4 and all(g["controller.v_des_mps"] == "28" for g in grid)
+    assert {(g["field.kv"], g["field.b_m"]) for g in grid} == {
+        ("0", "1"), ("0", "1.5"), ("0.2", "1"), ("0.2", "1.5")}
+    assert len(list(exp.specs())) == 8
+    with pytest.raises(UsageError, match="field.kv"):
+        load_experiment(None, {"set": {"field.kv": "0,-1"}})
+    bad = tmp_path / "bad.toml"
+    bad.write_text("envs = [\n")
+    with pytest.raises(UsageError, match="malformed experiment file"):
+        load_experiment(str(bad), {})
+    with pytest.raises(UsageError, match="cannot read"):
+        load_experiment(str(tmp_path / "missing.toml"), {})
+
+
+def _fake_metrics(seed: int) -> EpisodeMetrics:
+    return EpisodeMetrics(crashed=seed % 3 == 0, offroad=False, sim_time_s=10.0,
+                          distance_m=200.0 + seed, mean_speed_mps=20.0 + seed % 5,
+                          min_ttc_s=5.0, min_gap_m=3.0, rms_jerk_mps3=1.0, lane_changes=1,
+                          controller_us=10.0, env_step_us=1000.0, steps=50)
+
+
+def test_resume_skips_done_and_retries_failed(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_run(item):
+        key, spec = item
+        calls.append(spec.seed)
+        if spec.seed == 2 and calls.count(2) == 1:
+            return key, None, "RuntimeError: boom"
+        return key, _fake_metrics(spec.seed), None
+
+    monkeypatch.setattr(bench, "_run_one", fake_run)
+    exp = Experiment(envs=("highway-fast-v0",), controllers=("focal-relative",),
+                     seeds=(0, 1, 2, 3))
+    first = bench.run_bench(exp, tmp_path, workers=1, quiet=True)
+    assert first["ran"] == 4 and first["failed"] == 1
+    with ResultsStore(tmp_path / "results.sqlite") as store:
+        assert len(store.rows("ok")) == 3
+        assert store.rows("failed")[0]["error"] == "RuntimeError: boom"
+    second = bench.run_bench(exp, tmp_path, workers=1, quiet=True)
+    assert second == {**second, "ran": 1, "skipped": 3, "failed": 0}
+    assert calls == [0, 1, 2, 3, 2]
+    with ResultsStore(tmp_path / "results.sqlite") as store:
+        assert len(store.rows("ok")) == 4 and not store.rows("failed")
+    with open(tmp_path / "episodes.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 and set(EPISODE_COLUMNS) <= set(rows[0])
+    with open(tmp_path / "summary.csv") as fh:
+        summary = list(csv.DictReader(fh))
+    assert len(summary) == 1 and set(SUMMARY_COLUMNS) <= set(summary[0])
+    assert float(summary[0]["collision_rate"]) == pytest.approx(2 / 4)  # seeds 0 and 3
+    assert (tmp_path / "collision_speed.png").stat().st_size > 1000
+    # A different experiment in the same DIR is refused unless forced.
+    other = Experiment(envs=("highway-fast-v0",), controllers=("circular",), seeds=(0,))
+    with pytest.raises(UsageError, match="different experiment"):
+        bench.run_bench(other, tmp_path, workers=1, quiet=True)

@@ -1,0 +1,127 @@
+"""Highway controller: observation handling (fast) and closed-loop behaviour (marked episode)."""
+
+import numpy as np
+import pytest
+
+from apf_highway.controller import APFController
+from apf_highway.episode import EpisodeSpec, drive, run_episode
+from apf_highway.fields import SHAPES
+from apf_highway.highway import make_env, staged_scene
+from apf_highway.scene import ObservationError, read_observation
+
+EGO_S = 100.0
+
+
+def test_observation_rows_with_nan_are_dropped_and_ego_nan_is_an_error():
+    obs = np.array([[1, 100.0, 4.0, 25.0, 0.0, 1.0, 0.0],
+                    [1, 20.0, 0.0, -3.0, 0.0, 1.0, 0.0],
+                    [1, np.nan, 0.0, 0.0, 0.0, 1.0, 0.0],
+                    [0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    ego_p, ego_v, obs_p, obs_v, heading = read_observation(obs)
+    np.testing.assert_allclose(obs_p, [[120.0, 4.0]])
+    np.testing.assert_allclose(obs_v, [[22.0, 0.0]])
+    bad = obs.copy()
+    bad[0, 1] = np.inf
+    with pytest.raises(ObservationError, match="ego row"):
+        read_observation(bad)
+    with pytest.raises(ObservationError, match="features"):
+        read_observation(obs[:, :5])
+
+
+def test_normalised_observation_is_refused_with_a_clear_error():
+    import gymnasium as gym
+
+    env = gym.make("highway-fast-v0", config={"action": {"type": "ContinuousAction"}})
+    env.reset(seed=0)
+    with pytest.raises(ObservationError, match="Kinematics|features|unnormalised"):
+        APFController("focal-relative").reset(env)
+    env.close()
+
+
+def test_empty_road_gives_finite_action_and_speeds_up():
+    env = make_env("highway-fast-v0", vehicles_count=0, duration_s=5)
+    obs, _ = env.reset(seed=0)
+    ctrl = APFController("focal-relative")
+    metrics = drive(env, ctrl, obs)
+    assert not metrics.crashed and not metrics.offroad
+    assert ctrl.last.accel_mps2 > 0 and np.isfinite(ctrl.last.steering_rad)
+
+
+def _staged(shape, cars, cut_in=None, duration=15.0, ego_lane=1, ego_speed=25.0):
+    env, obs = staged_scene("highway-fast-v0", (ego_lane, EGO_S, ego_speed), cars, cut_in,
+                            duration_s=duration)
+    ctrl = APFController(shape)
+    trace = []
+
+    def on_frame(env_, _driver):
+        ego = env_.unwrapped.vehicle
+        trace.append((ego.lane_index[2], *ego.lane.local_coordinates(ego.position)))
+
+    metrics = drive(env, ctrl, obs, on_frame)
+    others = [v for v in env.unwrapped.road.vehicles if v is not env.unwrapped.vehicle]
+    env.close()
+    return metrics, np.array(trace), others
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", SHAPES)
+def test_slow_car_ahead_with_free_lane_is_passed(shape):
+    metrics, trace, others = _staged(shape, [(1, EGO_S + 40, 15.0)], duration=20)
+    assert not metrics.crashed and not metrics.offroad
+    assert metrics.lane_changes >= 1
+    assert trace[-1, 1] > others[0].lane.local_coordinates(others[0].position)[0] + 5
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", SHAPES)
+def test_slow_car_ahead_with_both_neighbours_blocked_is_followed(shape):
+    platoons = [(lane, EGO_S + ds, 18.0) for lane in (0, 2) for ds in np.arange(-10.0, 200, 11)]
+    cars = [(1, EGO_S + 40, 18.0), *platoons]  # side lanes: platoons with 6 m gaps
+    metrics, trace, others = _staged(shape, cars, duration=15)
+    assert not metrics.crashed and not metrics.offroad
+    assert metrics.min_gap_m > 1.0
+    assert set(trace[:, 0]) == {1}  # never left its lane
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", SHAPES)
+def test_cut_in_is_survived_by_braking(shape):
+    """A car 7 m ahead (bumper gap), 5 m/s slower, steers into the ego's lane."""
+    metrics, _, _ = _staged(shape, [(2, EGO_S + 12, 20.0)], cut_in={0: 1}, duration=10)
+    assert not metrics.crashed
+    assert metrics.min_gap_m > 0.0  # no contact
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", SHAPES)
+def test_car_in_next_lane_at_same_s_does_not_push_ego_out(shape):
+    metrics, trace, _ = _staged(shape, [(2, EGO_S, 25.0), (0, EGO_S, 25.0)], duration=8,
+                                ego_speed=25.0)
+    assert not metrics.crashed and metrics.lane_changes == 0
+    assert np.abs(trace[:, 2]).max() < 1.0  # lateral offset inside its own lane [m]
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("controller", [*SHAPES, "idm-mobil"])
+def test_random_traffic_episodes(controller):
+    """Seeds 2000-2002 were never used for tuning."""
+    for seed in (2000, 2001, 2002):
+        m = run_episode(EpisodeSpec("highway-fast-v0", controller, seed))
+        assert not m.crashed and not m.offroad, seed
+        assert m.mean_speed_mps > 18.0, seed
+
+
+@pytest.mark.episode
+def test_episode_is_deterministic():
+    spec = EpisodeSpec("highway-fast-v0", "focal-relative", 2003)
+    a, b = run_episode(spec).to_dict(), run_episode(spec).to_dict()
+    for timing in ("controller_us", "env_step_us"):
+        a.pop(timing), b.pop(timing)
+    assert a == b
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("shape", SHAPES)
+def test_long_highway_v0_episode(shape):
+    m = run_episode(EpisodeSpec("highway-v0", shape, 2004))
+    assert not m.crashed and not m.offroad and m.sim_time_s >= 39.9
