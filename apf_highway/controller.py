@@ -18,6 +18,7 @@ Every shape runs through the same code; only `shape` changes the obstacle field.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +28,7 @@ from apf_highway.lane_frame import wrap_to_pi
 from apf_highway.lane_selection import LaneSelector
 from apf_highway.params import Params
 from apf_highway.road_terms import desired_speed, edge_barrier, lane_attraction
-from apf_highway.scene import FEATURES, ObservationError, Scene, build_scene
+from apf_highway.scene import FEATURES, LaneTracker, ObservationError, Scene, build_scene
 
 MAX_HEADING_OFFSET_RAD = np.pi / 4
 
@@ -67,7 +68,7 @@ class APFController:
         if type(action).__name__ != "ContinuousAction":
             raise ObservationError(f"the controller needs ContinuousAction, got "
                                    f"{type(action).__name__}")
-        self.network = core.road.network
+        self.tracker = LaneTracker(core.road.network)
         self.dt = 1.0 / core.config["policy_frequency"]
         self.longitudinal, self.lateral = action.longitudinal, action.lateral
         self.accel_range = action.acceleration_range
@@ -80,7 +81,7 @@ class APFController:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """One policy step: observation -> normalised action in [-1, 1]."""
-        scene = build_scene(obs, self.network)
+        scene = build_scene(obs, self.tracker)
         decision = self.decide(scene)
         self.last = decision
         self.steering = decision.steering_rad
@@ -120,7 +121,7 @@ class APFController:
         in_path = np.clip(1.0 - (lateral_gap - cp.corridor_margin_m) / 0.5, 0.0, 1.0)
         push = cp.k_long * fields.repulsion_intensity(eta) * np.sign(r[:, 0]) * in_path
         accel = desired_speed(v_s, cp.v_des_mps, self.params.road) + push.sum()
-        accel = float(np.clip(accel, -cp.b_max_mps2, cp.a_max_mps2))
+        accel = _clamp(float(accel), -cp.b_max_mps2, cp.a_max_mps2)
         ahead = (r[:, 0] < 0) & (in_path > 0)
         if ahead.any():
             gap = -r[ahead, 0] - fp.length_m
@@ -137,19 +138,18 @@ class APFController:
         d_ego = scene.ego_sd[1]
         max_push = rp.k_lane * rp.max_in_lane_offset_m
         v_lat = (lane_attraction(d_ego, d_target, rp)
-                 + float(np.clip(obstacle_force_d, -max_push, max_push))
+                 + _clamp(float(obstacle_force_d), -max_push, max_push)
                  + edge_barrier(d_ego, *scene.road_edges, self.params.field.width_m / 2, rp))
         speed = max(scene.speed, 1.0)
         s_ahead = scene.ego_sd[0] + speed * cp.tau_pursuit_s
-        heading_ref = scene.lane.heading_at(s_ahead) + np.clip(
-            np.arcsin(np.clip(v_lat / speed, -1, 1)), -MAX_HEADING_OFFSET_RAD,
+        heading_ref = scene.lane.heading_at(s_ahead) + _clamp(
+            math.asin(_clamp(v_lat / speed, -1.0, 1.0)), -MAX_HEADING_OFFSET_RAD,
             MAX_HEADING_OFFSET_RAD)
         heading_rate = cp.kp_heading * wrap_to_pi(heading_ref - scene.heading)
-        slip = np.arcsin(np.clip(self.vehicle_length / 2 / speed * heading_rate, -1, 1))
-        steering = float(np.clip(np.arctan(2 * np.tan(slip)), -cp.steer_max_rad,
-                                 cp.steer_max_rad))
+        slip = math.asin(_clamp(self.vehicle_length / 2 / speed * heading_rate, -1.0, 1.0))
+        steering = _clamp(math.atan(2 * math.tan(slip)), -cp.steer_max_rad, cp.steer_max_rad)
         max_step = cp.steer_rate_radps * self.dt
-        return float(np.clip(steering, self.steering - max_step, self.steering + max_step))
+        return _clamp(steering, self.steering - max_step, self.steering + max_step)
 
 
 def check_observation_config(config: dict) -> None:
@@ -170,4 +170,9 @@ def check_observation_config(config: dict) -> None:
 def _normalise(value: float, value_range: tuple[float, float]) -> float:
     """Map a physical command to highway-env's [-1, 1] action scale (inverse of utils.lmap)."""
     lo, hi = value_range
-    return float(np.clip(2.0 * (value - lo) / (hi - lo) - 1.0, -1.0, 1.0))
+    return _clamp(2.0 * (value - lo) / (hi - lo) - 1.0, -1.0, 1.0)
+
+
+def _clamp(value: float, lo: float, hi: float) -> float:
+    """Scalar clip (np.clip costs microseconds on scalars, and this runs every step)."""
+    return lo if value < lo else hi if value > hi else value

@@ -28,13 +28,6 @@ def to_lane_frame(lane, positions: np.ndarray, velocities: np.ndarray
     return sd, np.stack([vs, vd], axis=1)
 
 
-def lane_offset(reference_lane, lane, position: np.ndarray) -> float:
-    """Lateral offset [m] of `lane`'s centre in `reference_lane`'s frame, next to `position`."""
-    s_here, _ = lane.local_coordinates(position)
-    centre = lane.position(s_here, 0.0)
-    return float(reference_lane.local_coordinates(centre)[1])
-
-
 def wrap_to_pi(angle: float) -> float:
     """Angle wrapped to [-pi, pi) [rad]."""
     return (angle + np.pi) % (2 * np.pi) - np.pi

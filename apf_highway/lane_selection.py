@@ -23,52 +23,59 @@ from apf_highway.scene import Scene
 
 @dataclass(frozen=True)
 class Neighbours:
-    """Closest cars ahead and behind in one lane: bumper gaps [m] and speeds along s [m/s]."""
+    """Closest cars ahead and behind in each candidate lane, arrays of shape (k,): bumper gaps
+    [m] (inf when there is none) and speeds along s [m/s]."""
 
-    gap_front: float
-    v_front: float
-    gap_rear: float
-    v_rear: float
+    gap_front: np.ndarray
+    v_front: np.ndarray
+    gap_rear: np.ndarray
+    v_rear: np.ndarray
 
 
-def lane_neighbours(scene: Scene, d_lane: float, field: FieldParams) -> Neighbours:
-    """Leader and follower of the lane whose centre is at `d_lane` (a car counts for every lane
-    its footprint overlaps, so a car straddling two lanes blocks both)."""
+def lane_neighbours(scene: Scene, field: FieldParams) -> Neighbours:
+    """Leader and follower in every lane of `scene.lane_d` (a car counts for every lane its
+    footprint overlaps, so a car straddling two lanes blocks both)."""
     ds = scene.obs_sd[:, 0] - scene.ego_sd[0]
-    overlap = np.abs(scene.obs_sd[:, 1] - d_lane) < (scene.lane_width_m + field.width_m) / 2
-    ahead = overlap & (ds >= 0)
-    behind = overlap & (ds < 0)
-    inf = float("inf")
-    gap_f, v_f, gap_r, v_r = inf, inf, inf, 0.0
-    if ahead.any():
-        i = np.flatnonzero(ahead)[np.argmin(ds[ahead])]
-        gap_f, v_f = float(ds[i] - field.length_m), float(scene.obs_v[i, 0])
-    if behind.any():
-        i = np.flatnonzero(behind)[np.argmax(ds[behind])]
-        gap_r, v_r = float(-ds[i] - field.length_m), float(scene.obs_v[i, 0])
-    return Neighbours(gap_f, v_f, gap_r, v_r)
+    half = (scene.lane_width_m + field.width_m) / 2
+    overlap = np.abs(scene.obs_sd[None, :, 1] - scene.lane_d[:, None]) < half
+    k = len(scene.lane_d)
+    if ds.size == 0:
+        inf = np.full(k, np.inf)
+        return Neighbours(inf, inf, inf, np.zeros(k))
+    rows = np.arange(k)
+    ahead = np.where(overlap & (ds >= 0), ds, np.inf)
+    behind = np.where(overlap & (ds < 0), -ds, np.inf)
+    i_f, i_r = ahead.argmin(axis=1), behind.argmin(axis=1)
+    dist_f, dist_r = ahead[rows, i_f], behind[rows, i_r]
+    v = scene.obs_v[:, 0]
+    return Neighbours(gap_front=dist_f - field.length_m,
+                      v_front=np.where(np.isfinite(dist_f), v[i_f], np.inf),
+                      gap_rear=dist_r - field.length_m,
+                      v_rear=np.where(np.isfinite(dist_r), v[i_r], 0.0))
 
 
-def free_speed(nb: Neighbours, v_des: float, params: ControllerParams) -> float:
-    """Speed the lane allows [m/s]: v_des, or the leader's speed plus what the free gap buys
+def free_speed(nb: Neighbours, v_des: float, params: ControllerParams) -> np.ndarray:
+    """Speed each lane allows [m/s]: v_des, or the leader's speed plus what the free gap buys
     (gap beyond `safe_gap_min_m`, spread over 4 s), when the leader is within `lookahead_m`."""
-    if nb.gap_front > params.lookahead_m:
-        return v_des
-    return min(v_des, nb.v_front + max(nb.gap_front - params.safe_gap_min_m, 0.0) / 4.0)
+    with np.errstate(invalid="ignore"):
+        limited = nb.v_front + np.maximum(nb.gap_front - params.safe_gap_min_m, 0.0) / 4.0
+    return np.where(nb.gap_front > params.lookahead_m, v_des, np.minimum(v_des, limited))
 
 
-def is_safe(nb: Neighbours, v_ego: float, params: ControllerParams) -> bool:
-    """Safe to be in this lane now: gaps above a time gap, and the closing speeds can be absorbed
+def is_safe(nb: Neighbours, v_ego: float, params: ControllerParams) -> np.ndarray:
+    """Safe to be in each lane now: gaps above a time gap, and the closing speeds can be absorbed
     (the ego brakes at most b_safe behind the new leader, the new follower likewise)."""
     g0 = params.safe_gap_min_m
 
-    def absorbable(closing: float, gap: float) -> bool:
-        return closing <= 0 or closing**2 / (2 * max(gap - g0, 0.1)) <= params.b_safe_mps2
+    def absorbable(closing: np.ndarray, gap: np.ndarray) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            need = closing**2 / (2 * np.maximum(gap - g0, 0.1))
+        return (closing <= 0) | ~np.isfinite(gap) | (need <= params.b_safe_mps2)
 
     front_ok = nb.gap_front >= g0 + params.safe_gap_front_s * v_ego
     rear_ok = nb.gap_rear >= g0 + params.safe_gap_rear_s * nb.v_rear
-    return bool(front_ok and rear_ok and absorbable(v_ego - nb.v_front, nb.gap_front)
-                and absorbable(nb.v_rear - v_ego, nb.gap_rear))
+    return (front_ok & rear_ok & absorbable(v_ego - nb.v_front, nb.gap_front)
+            & absorbable(nb.v_rear - v_ego, nb.gap_rear))
 
 
 class LaneSelector:
@@ -91,28 +98,23 @@ class LaneSelector:
         if self.target not in scene.lanes:  # new road segment, or first step
             self.target, self.origin = current, None
         target_pos = scene.lanes.index(self.target)
+        nb = lane_neighbours(scene, self.field)
+        safe = is_safe(nb, scene.ego_v[0], self.params)
         if self.target != current:
-            nb = lane_neighbours(scene, scene.lane_d[target_pos], self.field)
-            if not is_safe(nb, scene.ego_v[0], self.params) and self.origin in scene.lanes:
+            if not safe[target_pos] and self.origin in scene.lanes:
                 self.target, self.origin = self.origin, None  # abort back to where we came from
             return scene.lanes.index(self.target)
         self.origin = None
         cooling_down = t - self.last_change_t < self.params.lane_change_cooldown_s
         if not self.params.lane_change or cooling_down:
             return target_pos
-        costs = self._costs(scene, lane_potential)
+        costs = (-free_speed(nb, self.params.v_des_mps, self.params)
+                 + self.params.lane_potential_gain * np.minimum(lane_potential, 10.0))
         best = target_pos
         for k in (target_pos - 1, target_pos + 1):
-            if 0 <= k < len(scene.lanes) and costs[k] < costs[best] - self.params.lane_gain_mps:
-                nb = lane_neighbours(scene, scene.lane_d[k], self.field)
-                if is_safe(nb, scene.ego_v[0], self.params):
-                    best = k
+            if 0 <= k < len(scene.lanes) and safe[k] \
+                    and costs[k] < costs[best] - self.params.lane_gain_mps:
+                best = k
         if best != target_pos:
             self.origin, self.target, self.last_change_t = current, scene.lanes[best], t
         return best
-
-    def _costs(self, scene: Scene, lane_potential: np.ndarray) -> np.ndarray:
-        speeds = np.array([
-            free_speed(lane_neighbours(scene, d, self.field), self.params.v_des_mps, self.params)
-            for d in scene.lane_d])
-        return -speeds + self.params.lane_potential_gain * np.minimum(lane_potential, 10.0)

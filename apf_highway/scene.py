@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from apf_highway.lane_frame import lane_offset, to_lane_frame
+from apf_highway.lane_frame import to_lane_frame
 
 FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")
 
@@ -78,21 +78,47 @@ def read_observation(obs: np.ndarray, features: tuple[str, ...] = FEATURES
     return ego_p, ego_v, obs_p, obs_v, heading
 
 
-def build_scene(obs: np.ndarray, network, lane_index=None) -> Scene:
-    """Lane-frame scene of an observation on `network` (highway-env RoadNetwork).
+class LaneTracker:
+    """Finds the ego's lane cheaply: among the lanes of the road it was on, else the whole
+    network (highway-env's `get_closest_lane_index`). One per episode."""
 
-    lane_index: the ego's lane, if the caller already knows it; else the closest lane.
+    def __init__(self, network) -> None:
+        self.network = network
+        self.index = None
+
+    def locate(self, position: np.ndarray, heading: float) -> tuple[tuple, np.ndarray]:
+        """(ego lane index, the road's lanes, the ego's (s, d) in each of them)."""
+        if self.index is not None:
+            lanes, coords = self._road_coords(self.index, position)
+            best = int(np.argmin(np.abs(coords[:, 1])))
+            lane = self.network.get_lane(lanes[best])
+            if -lane.VEHICLE_LENGTH <= coords[best, 0] < lane.length:
+                self.index = lanes[best]
+                return self.index, lanes, coords
+        self.index = self.network.get_closest_lane_index(position, heading)
+        lanes, coords = self._road_coords(self.index, position)
+        return self.index, lanes, coords
+
+    def _road_coords(self, index, position) -> tuple[tuple, np.ndarray]:
+        lanes = tuple(self.network.all_side_lanes(index))
+        coords = np.array([self.network.get_lane(li).local_coordinates(position)
+                           for li in lanes], dtype=float)
+        return lanes, coords
+
+
+def build_scene(obs: np.ndarray, tracker: LaneTracker) -> Scene:
+    """Lane-frame scene of an observation; `tracker` knows the road network and the ego's lane.
+
+    The other lanes' centre offsets are the differences of the ego's lateral coordinate in each
+    lane (exact for parallel lanes, the local value on curves).
     """
     ego_p, ego_v, obs_p, obs_v, heading = read_observation(obs)
-    if lane_index is None:
-        lane_index = network.get_closest_lane_index(ego_p, heading)
-    lane = network.get_lane(lane_index)
+    lane_index, lanes, coords = tracker.locate(ego_p, heading)
+    current = lanes.index(lane_index)
+    lane = tracker.network.get_lane(lane_index)
     sd, v = to_lane_frame(lane, np.vstack([ego_p, obs_p]), np.vstack([ego_v, obs_v]))
-    lanes = tuple(network.all_side_lanes(lane_index))
-    lane_d = np.array([0.0 if li == lane_index else lane_offset(lane, network.get_lane(li), ego_p)
-                       for li in lanes])
-    s_ego = sd[0, 0]
+    lane_d = coords[current, 1] - coords[:, 1]
     return Scene(
         ego_sd=sd[0], ego_v=v[0], obs_sd=sd[1:], obs_v=v[1:], lanes=lanes, lane_d=lane_d,
-        current=lanes.index(lane_index), lane_width_m=float(lane.width_at(s_ego)), lane=lane,
+        current=current, lane_width_m=float(lane.width_at(sd[0, 0])), lane=lane,
         heading=heading, speed=float(np.linalg.norm(ego_v)), position=ego_p)
