@@ -1,23 +1,30 @@
 # Two commands on a fresh machine: `make demo` (the main job) and `make test`.
+# Each creates the virtual environment .venv on first use and installs the project into it.
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= results
 
-.PHONY: demo test lint clean
+.PHONY: demo test test-all lint clean
 
 $(BIN)/apf-highway: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/pip install --quiet -e '.[dev,ray]'
 	touch $@
 
+# The main job: a small benchmark of every controller and the paper's figures, into results/.
 demo: $(BIN)/apf-highway
-	$(BIN)/apf-highway demo --out $(OUT)
+	$(BIN)/apf-highway bench experiments/demo.toml --out $(OUT)/demo
+	$(BIN)/apf-highway paper --out $(OUT)/paper
 
+# Lint + the fast suite (maths, CLI, staged scenes, short episodes); long runs are marked slow.
 test: $(BIN)/apf-highway
 	$(BIN)/ruff check apf_highway tests experiments
 	$(BIN)/python -m pytest -q
+
+test-all: $(BIN)/apf-highway
+	$(BIN)/python -m pytest -q -m ''
 
 lint: $(BIN)/apf-highway
 	$(BIN)/ruff check apf_highway tests experiments

@@ -1,0 +1,67 @@
+"""The CLI as a user runs it (subprocess): bad input -> exit 2, one line, no traceback."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+CLI = [sys.executable, "-m", "apf_highway.cli"]
+
+
+def run(args, cwd=None):
+    return subprocess.run(CLI + args, capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+BAD_INPUTS = [
+    (["episode", "--controller", "nope"], "unknown controller 'nope'; valid: circular"),
+    (["episode", "--env", "nope-v0"], "unknown env 'nope-v0'; valid: highway-v0"),
+    (["episode", "--set", "field.kvv=1"], "did you mean field.kv?"),
+    (["episode", "--set", "field.kv=-1"], "field.kv=-1.0 is out of range; allowed: >= 0"),
+    (["episode", "--set", "field.b_m=abc"], "field.b_m='abc' is not a number"),
+    (["episode", "--set", "field.kv"], "is not key=value"),
+    (["episode", "--density", "0"], "--density 0.0 must be > 0"),
+    (["episode", "--seed", "-1"], "--seed -1 must be >= 0"),
+    (["episode", "--seed", "x"], "invalid int value: 'x'"),
+    (["bench", "--seeds", "5:5", "--out", "{tmp}/o"], "--seeds '5:5' is empty"),
+    (["bench", "--seeds", "9:3", "--out", "{tmp}/o"], "--seeds '9:3' is empty"),
+    (["bench", "{tmp}/missing.toml", "--out", "{tmp}/o"], "cannot read experiment file"),
+    (["bench", "{tmp}/bad.toml", "--out", "{tmp}/o"], "malformed experiment file"),
+    (["bench", "{tmp}/typo.toml", "--out", "{tmp}/o"], "unknown key(s) seedz"),
+    (["bench", "--controllers", "focal,idm-mobil", "--out", "{tmp}/o"],
+     "unknown controller 'focal'"),
+    (["bench", "--set", "field.b_m=1,-2", "--out", "{tmp}/o"], "field.b_m=-2.0 is out of range"),
+    (["bench", "--density", "-1", "--out", "{tmp}/o"], "must be > 0"),
+    (["bench", "--seeds", "0:1"], "the following arguments are required: --out"),
+    (["nothing"], "invalid choice: 'nothing'"),
+]
+
+
+@pytest.mark.parametrize("args, message", BAD_INPUTS)
+def test_bad_input_exits_2_with_one_line(tmp_path, args, message):
+    (tmp_path / "bad.toml").write_text("envs = [\n")
+    (tmp_path / "typo.toml").write_text('seedz = "0:3"\n')
+    result = run([a.replace("{tmp}", str(tmp_path)) for a in args])
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert message in lines[0]
+    assert "Traceback" not in result.stderr + result.stdout
+    assert not (tmp_path / "o" / "results.sqlite").exists()  # nothing ran
+
+
+def test_episode_json_is_one_object():
+    result = run(["episode", "--env", "highway-fast-v0", "--controller", "focal-relative",
+                  "--seed", "2010", "--json", "--set", "field.kv=0.2"])
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["controller"] == "focal-relative" and data["params"] == {"field.kv": "0.2"}
+    for key in ("crashed", "offroad", "mean_speed_mps", "min_ttc_s", "controller_us",
+                "env_step_us"):
+        assert key in data
+
+
+def test_help_of_every_subcommand():
+    for sub in ("episode", "bench", "paper", "video"):
+        result = run([sub, "--help"])
+        assert result.returncode == 0 and "usage" in result.stdout

@@ -1,0 +1,48 @@
+"""Offscreen video: frame count and size, decoding, non-blank frames, overlay pixels."""
+
+import os
+
+import numpy as np
+import pytest
+
+from apf_highway.controller import APFController
+from apf_highway.episode import EpisodeSpec
+from apf_highway.highway import staged_scene
+from apf_highway.video import draw_overlay, record_episode
+
+os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+
+
+@pytest.mark.episode
+def test_recorded_episode_has_every_frame_and_decodes(tmp_path):
+    import imageio.v2 as imageio
+
+    path = tmp_path / "clip.mp4"
+    metrics, timing = record_episode(EpisodeSpec("highway-fast-v0", "focal-relative", 2030),
+                                     path)
+    assert timing["frames"] == metrics.steps + 1  # the reset frame + one per simulation frame
+    assert timing["fps"] == 5
+    frames = imageio.mimread(path, memtest=False)
+    assert len(frames) == timing["frames"]
+    assert frames[0].shape == (150, 600, 3)  # not resized (macro_block_size=1)
+    assert all(f.std() > 10 for f in frames[::10])  # not blank
+
+
+@pytest.mark.episode
+def test_overlay_draws_the_field_of_a_nearby_car(tmp_path):
+    env, obs = staged_scene("highway-fast-v0", (1, 100.0, 25.0), [(1, 125.0, 15.0)],
+                            render=True)
+    ctrl = APFController("focal-relative")
+    ctrl.reset(env)
+    ctrl.act(obs)
+    frame = env.render()
+    drawn = draw_overlay(frame, env, ctrl, "focal-relative")
+    changed = np.any(drawn != frame, axis=2)
+    surface = env.unwrapped.viewer.sim_surface
+    car = env.unwrapped.road.vehicles[-1]
+    x, y = surface.pos2pix(*car.position)
+    # The field's long piece reaches back from the slower car towards the ego: pixels change
+    # in a band behind the car, on the car's lane, below the text panel.
+    band = changed[max(y - 12, 13):y + 12, max(x - 80, 0):x]
+    assert band.sum() > 20
+    env.close()
