@@ -173,7 +173,7 @@ def repulsive_force(eta: np.ndarray, grad: np.ndarray, k_rep: float) -> np.ndarr
     return (k_rep * repulsion_intensity(eta))[..., None] * grad
 
 
-def boundary(geo: Geometry, index: int, points: int = 120) -> np.ndarray:
+def boundary(geo: Geometry, index: int, points: int = 360) -> np.ndarray:
     """Offsets [m] from obstacle `index` to its field boundary (eta = 1), (points, 2), for drawing.
 
     focal: rho(theta) = p / (1 - e cos theta) about the focus; centred: a cos t u + b sin t n.

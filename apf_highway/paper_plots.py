@@ -34,7 +34,7 @@ def _scene(ax, data, figure, traj, colour, label, draw_obstacles=True):
     ax.plot(traj.p[:, 0], traj.p[:, 1], "-", color=colour, lw=1.8, label=label)
     ax.plot(*data["start"], "o", color="green", ms=9)
     ax.plot(*data["goal"], "o", color="red", ms=9)
-    ax.set_aspect("equal")
+    ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.25)
 
 
@@ -42,7 +42,8 @@ def figure_paths(data: dict, figure: dict, runs: list) -> object:
     """One panel per variant, or all variants overlaid when figure.overlay is true."""
     overlay = figure.get("overlay", False)
     panels = 1 if overlay else len(runs)
-    fig, axes = plt.subplots(1, panels, figsize=(6.5 * panels, 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, panels, figsize=(6.5 * panels, 4.2) if not overlay else (11, 3.6),
+                             squeeze=False)
     for i, (row, traj) in enumerate(runs):
         ax = axes[0, 0 if overlay else i]
         label = f"{row['variant']}: {row['path_length_m']:.1f} m" + (
