@@ -8,8 +8,9 @@ Every shape runs through the same code; only `shape` changes the obstacle field.
 3. lane selection (`lane_selection`): the lane to drive in, from free speed and lane potential;
 4. longitudinal: desired-speed term + obstacle braking k_long * phi(eta) for cars in the ego's
    path (by depth in the field, not by the gradient's length, so a needle-shaped ellipse brakes as
-   hard as a round one), then the braking authority: once stopping short of a car in the path
-   needs more than `brake_engage_mps2`, the ego brakes at least c^2 / (2 gap) (closing speed c);
+   hard as a round one; the desired speed is capped by the lane's speed limit), then the braking
+   authority: once stopping short of a car in the path needs more than `brake_engage_mps2`, the
+   ego brakes at least c^2 / (2 gap) (closing speed c);
 5. lateral: lane attraction to the target lane + the obstacles' lateral force, which may shift
    the reference inside the lane by at most `road.max_in_lane_offset_m` (leaving a lane is a lane
    decision, never a push), + road-edge barrier -> lateral speed -> heading reference ->
@@ -120,7 +121,8 @@ class APFController:
         lateral_gap = np.maximum(np.minimum(gap_here, gap_target), 0.0)
         in_path = np.clip(1.0 - (lateral_gap - cp.corridor_margin_m) / 0.5, 0.0, 1.0)
         push = cp.k_long * fields.repulsion_intensity(eta) * np.sign(r[:, 0]) * in_path
-        accel = desired_speed(v_s, cp.v_des_mps, self.params.road) + push.sum()
+        v_des = min(cp.v_des_mps, scene.speed_limit_mps)
+        accel = desired_speed(v_s, v_des, self.params.road) + push.sum()
         accel = _clamp(float(accel), -cp.b_max_mps2, cp.a_max_mps2)
         ahead = (r[:, 0] < 0) & (in_path > 0)
         if ahead.any():

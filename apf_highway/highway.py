@@ -6,6 +6,8 @@ lets highway-env's own IDM + MOBIL driver drive the ego, as the benchmark's refe
 
 from __future__ import annotations
 
+import functools
+
 import gymnasium as gym
 import highway_env  # noqa: F401  (registers the envs)
 import numpy as np
@@ -69,7 +71,23 @@ def make_env(env_id: str, density: float | None = None, render: bool = False,
         config["duration"] = duration_s
     if vehicles_count is not None:
         config["vehicles_count"] = vehicles_count
-    return gym.make(env_id, render_mode="rgb_array" if render else None, config=config)
+    return _continuous_class(env_id)(config=config, render_mode="rgb_array" if render else None)
+
+
+@functools.cache
+def _continuous_class(env_id: str) -> type:
+    """`env_id`'s class without rewards: merge-v0 and roundabout-v0 (highway-env 1.12.1) compute
+    theirs with `action in [0, 2]`, which raises for a continuous action array. No driver here
+    uses rewards, so every env reports 0."""
+    base = _env_class(env_id)
+
+    def _rewards(self, action) -> dict:
+        return {}
+
+    def _reward(self, action) -> float:
+        return 0.0
+
+    return type(f"{base.__name__}NoReward", (base,), {"_rewards": _rewards, "_reward": _reward})
 
 
 def simulation_frequency(env) -> int:

@@ -95,8 +95,9 @@ class LaneSelector:
         """Position in `scene.lanes` of the lane to drive in. lane_potential: (k,) U at each
         candidate lane centre beside the ego."""
         current = scene.lanes[scene.current]
-        if self.target not in scene.lanes:  # new road segment, or first step
-            self.target, self.origin = current, None
+        if self.target not in scene.lanes:  # first step, or a new road segment
+            self.target = _same_lane_id(self.target, scene.lanes, current)
+            self.origin = _same_lane_id(self.origin, scene.lanes, None)
         target_pos = scene.lanes.index(self.target)
         nb = lane_neighbours(scene, self.field)
         safe = is_safe(nb, scene.ego_v[0], self.params)
@@ -118,3 +119,10 @@ class LaneSelector:
         if best != target_pos:
             self.origin, self.target, self.last_change_t = current, scene.lanes[best], t
         return best
+
+
+def _same_lane_id(index, lanes: tuple, default):
+    """The lane of `lanes` with the id of `index` (the same lane on the next road segment)."""
+    if index is not None and index[2] < len(lanes):
+        return lanes[index[2]]
+    return default

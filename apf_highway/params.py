@@ -110,7 +110,8 @@ class ControllerParams(_Validated):
     a_max_mps2: float = _p(3.0, 0.0, 5.0, strict=True, doc="acceleration limit [m/s^2]")
     b_max_mps2: float = _p(5.0, 0.0, 5.0, strict=True, doc="braking limit [m/s^2]")
     k_long: float = _p(2.0, 0.0, doc="obstacle braking per unit repulsion intensity [m/s^2]")
-    steer_max_rad: float = _p(0.3, 0.0, math.pi / 4, strict=True, doc="steering limit [rad]")
+    steer_max_rad: float = _p(math.pi / 4, 0.0, math.pi / 4, strict=True,
+                              doc="steering limit [rad]")
     steer_rate_radps: float = _p(1.0, 0.0, strict=True, doc="steering-rate limit [rad/s]")
     kp_heading: float = _p(3.0, 0.0, strict=True, doc="heading gain [1/s]")
     tau_pursuit_s: float = _p(0.1, 0.0, doc="lane heading look-ahead [s]")

@@ -29,7 +29,8 @@ class Scene:
     obs_sd, obs_v: (n, 2) obstacle positions and velocities, same frame.
     lanes: lane indexes of the ego's road, lane_d: (k,) their centres' offsets d [m].
     current: position of the ego's lane in `lanes`; lane_width_m: the ego lane's width [m].
-    heading_err: ego heading minus the lane heading [rad]; speed: ego speed [m/s].
+    heading: ego heading [rad]; speed: ego speed [m/s]; position: ego world position [m];
+    speed_limit_mps: the ego lane's speed limit (inf when it has none).
     """
 
     ego_sd: np.ndarray
@@ -44,6 +45,7 @@ class Scene:
     heading: float
     speed: float
     position: np.ndarray
+    speed_limit_mps: float = float("inf")
 
     @property
     def road_edges(self) -> tuple[float, float]:
@@ -121,4 +123,5 @@ def build_scene(obs: np.ndarray, tracker: LaneTracker) -> Scene:
     return Scene(
         ego_sd=sd[0], ego_v=v[0], obs_sd=sd[1:], obs_v=v[1:], lanes=lanes, lane_d=lane_d,
         current=current, lane_width_m=float(lane.width_at(sd[0, 0])), lane=lane,
-        heading=heading, speed=float(np.linalg.norm(ego_v)), position=ego_p)
+        heading=heading, speed=float(np.linalg.norm(ego_v)), position=ego_p,
+        speed_limit_mps=float(lane.speed_limit) if lane.speed_limit else float("inf"))
