@@ -126,16 +126,20 @@ def cmd_video(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="apf-highway", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="apf-highway", description="APF controllers with relative-velocity "
+                     "focal ellipses for highway-env: episodes, benchmarks, the paper's figures "
+                     "and videos. Exit codes: 0 ok, 2 bad input, 1 other errors.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     ep = sub.add_parser("episode", help="run one episode and print its metrics",
                         description="Run one highway-env episode with one controller.")
-    ep.add_argument("--env", default="highway-fast-v0")
-    ep.add_argument("--controller", default="focal-relative")
-    ep.add_argument("--seed", type=int, default=1000)
-    ep.add_argument("--density", type=float)
-    ep.add_argument("--set", action="append", metavar="KEY=VALUE")
+    ep.add_argument("--env", default="highway-fast-v0", help="default: highway-fast-v0")
+    ep.add_argument("--controller", default="focal-relative",
+                    help="circular, centred-ellipse, focal-obstacle, focal-relative, idm-mobil")
+    ep.add_argument("--seed", type=int, default=1000, help="passed to env.reset(seed=...)")
+    ep.add_argument("--density", type=float, help="vehicles_density (highway envs)")
+    ep.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="a parameter, e.g. field.kv=0.2 (repeatable)")
     ep.add_argument("--video", metavar="PATH", help="record to PATH (.mp4 or .gif)")
     ep.add_argument("--no-overlay", action="store_true", help="video without the field overlay")
     ep.add_argument("--json", action="store_true", help="one JSON object instead of a table")
@@ -145,17 +149,18 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Run every episode of an experiment (file and/or flags) "
                                     "not yet in OUT/results.sqlite, then write tables and plots.")
     be.add_argument("experiment", nargs="?", help="experiment TOML file")
-    be.add_argument("--env", action="append")
-    be.add_argument("--controllers")
-    be.add_argument("--seeds", help="A:B (range) or a,b,c")
-    be.add_argument("--density", action="append")
-    be.add_argument("--set", action="append", metavar="KEY=V1[,V2...]")
-    be.add_argument("--workers", type=int)
-    be.add_argument("--backend", choices=("local", "ray"))
-    be.add_argument("--ray-address")
+    be.add_argument("--env", action="append", help="env id (repeatable); overrides the file")
+    be.add_argument("--controllers", help="comma list, e.g. focal-relative,idm-mobil")
+    be.add_argument("--seeds", help="A:B (seeds A..B-1) or a,b,c")
+    be.add_argument("--density", action="append", help="vehicles_density (repeatable)")
+    be.add_argument("--set", action="append", metavar="KEY=V1[,V2...]",
+                    help="parameter; several values sweep over them (grid over keys)")
+    be.add_argument("--workers", type=int, help="local processes (default: number of cores)")
+    be.add_argument("--backend", choices=("local", "ray"), help="default: local")
+    be.add_argument("--ray-address", help="join this Ray cluster instead of a local instance")
     be.add_argument("--force", action="store_true", help="add to an OUT of another experiment")
-    be.add_argument("--quiet", action="store_true")
-    be.add_argument("--out", required=True)
+    be.add_argument("--quiet", action="store_true", help="no progress, no table")
+    be.add_argument("--out", required=True, help="results folder (resumed when it exists)")
     be.set_defaults(func=cmd_bench)
 
     pa = sub.add_parser("paper", help="reproduce the paper's Figures 2-6 with metrics",

@@ -103,10 +103,11 @@ def _median(items, key) -> float:
 
 
 def summary_markdown(summary: list[dict]) -> str:
-    """A Markdown table: collision rate with its Wilson interval, speed with its t interval."""
+    """A Markdown table: collision rate with its Wilson interval, speed with its t interval;
+    TTC, controller and env-step times are medians over episodes of per-episode values."""
     head = ("| controller | env | density | params | episodes | collisions [95 % CI] | "
             "off road | mean speed m/s [95 % CI] | median min TTC s | RMS jerk m/s^3 | "
-            "lane changes | controller us (median) |")
+            "lane changes | controller us | env step us |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for s in summary:
         lines.append(
@@ -116,7 +117,7 @@ def summary_markdown(summary: list[dict]) -> str:
             f"{100 * s['offroad_rate']:.0f} % | {s['mean_speed_mps']:.2f} "
             f"[{s['mean_speed_ci_low']:.2f}, {s['mean_speed_ci_high']:.2f}] | "
             f"{s['min_ttc_s']:.2f} | {s['rms_jerk_mps3']:.2f} | {s['lane_changes']:.1f} | "
-            f"{s['controller_us']:.0f} |")
+            f"{s['controller_us']:.0f} | {s['env_step_us']:.0f} |")
     return "\n".join(lines) + "\n"
 
 
