@@ -57,8 +57,7 @@ def lane_neighbours(scene: Scene, field: FieldParams) -> Neighbours:
 def free_speed(nb: Neighbours, v_des: float, params: ControllerParams) -> np.ndarray:
     """Speed each lane allows [m/s]: v_des, or the leader's speed plus what the free gap buys
     (gap beyond `safe_gap_min_m`, spread over 4 s), when the leader is within `lookahead_m`."""
-    with np.errstate(invalid="ignore"):
-        limited = nb.v_front + np.maximum(nb.gap_front - params.safe_gap_min_m, 0.0) / 4.0
+    limited = nb.v_front + np.maximum(nb.gap_front - params.safe_gap_min_m, 0.0) / 4.0
     return np.where(nb.gap_front > params.lookahead_m, v_des, np.minimum(v_des, limited))
 
 
@@ -66,16 +65,16 @@ def is_safe(nb: Neighbours, v_ego: float, params: ControllerParams) -> np.ndarra
     """Safe to be in each lane now: gaps above a time gap, and the closing speeds can be absorbed
     (the ego brakes at most b_safe behind the new leader, the new follower likewise)."""
     g0 = params.safe_gap_min_m
-
-    def absorbable(closing: np.ndarray, gap: np.ndarray) -> np.ndarray:
-        with np.errstate(invalid="ignore"):
-            need = closing**2 / (2 * np.maximum(gap - g0, 0.1))
-        return (closing <= 0) | ~np.isfinite(gap) | (need <= params.b_safe_mps2)
-
     front_ok = nb.gap_front >= g0 + params.safe_gap_front_s * v_ego
     rear_ok = nb.gap_rear >= g0 + params.safe_gap_rear_s * nb.v_rear
-    return (front_ok & rear_ok & absorbable(v_ego - nb.v_front, nb.gap_front)
-            & absorbable(nb.v_rear - v_ego, nb.gap_rear))
+    # Closing speeds towards the new leader and of the new follower; 0 where there is no car.
+    closing_f = np.where(np.isfinite(nb.gap_front), v_ego - nb.v_front, 0.0)
+    closing_r = np.where(np.isfinite(nb.gap_rear), nb.v_rear - v_ego, 0.0)
+    room_f = np.maximum(np.where(np.isfinite(nb.gap_front), nb.gap_front, 1e9) - g0, 0.1)
+    room_r = np.maximum(np.where(np.isfinite(nb.gap_rear), nb.gap_rear, 1e9) - g0, 0.1)
+    absorb_f = (closing_f <= 0) | (closing_f**2 / (2 * room_f) <= params.b_safe_mps2)
+    absorb_r = (closing_r <= 0) | (closing_r**2 / (2 * room_r) <= params.b_safe_mps2)
+    return front_ok & rear_ok & absorb_f & absorb_r
 
 
 class LaneSelector:

@@ -8,6 +8,7 @@ non-finite value are dropped.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,19 +66,16 @@ def read_observation(obs: np.ndarray, features: tuple[str, ...] = FEATURES
         raise ObservationError(
             f"observation of shape {obs.shape} does not have the {len(features)} features "
             f"{', '.join(features)}")
-    col = {name: i for i, name in enumerate(features)}
+    if features != FEATURES:
+        obs = obs[:, [features.index(name) for name in FEATURES]]
     ego = obs[0]
-    if not np.all(np.isfinite(ego)) or ego[col["presence"]] < 0.5:
+    if not np.isfinite(ego).all() or ego[0] < 0.5:
         raise ObservationError("the ego row of the observation is missing or not finite")
-    ego_p = ego[[col["x"], col["y"]]]
-    ego_v = ego[[col["vx"], col["vy"]]]
-    heading = float(np.arctan2(ego[col["sin_h"]], ego[col["cos_h"]]))
     others = obs[1:]
-    keep = (others[:, col["presence"]] > 0.5) & np.all(np.isfinite(others), axis=1)
-    others = others[keep]
-    obs_p = others[:, [col["x"], col["y"]]] + ego_p
-    obs_v = others[:, [col["vx"], col["vy"]]] + ego_v
-    return ego_p, ego_v, obs_p, obs_v, heading
+    others = others[(others[:, 0] > 0.5) & np.isfinite(others).all(axis=1)]
+    ego_p, ego_v = ego[1:3], ego[3:5]
+    heading = math.atan2(ego[6], ego[5])
+    return ego_p, ego_v, others[:, 1:3] + ego_p, others[:, 3:5] + ego_v, heading
 
 
 class LaneTracker:
