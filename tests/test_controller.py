@@ -125,3 +125,12 @@ def test_episode_is_deterministic():
 def test_long_highway_v0_episode(shape):
     m = run_episode(EpisodeSpec("highway-v0", shape, 2004))
     assert not m.crashed and not m.offroad and m.sim_time_s >= 39.9
+
+
+def test_car_overlapping_the_ego_gives_a_finite_braking_action():
+    env, obs = staged_scene("highway-fast-v0", (1, EGO_S, 25.0), [(1, EGO_S + 2.0, 20.0)])
+    ctrl = APFController("focal-relative")
+    ctrl.reset(env)
+    action = ctrl.act(obs)
+    assert np.all(np.isfinite(action)) and action[0] < 0  # brakes
+    env.close()
