@@ -102,23 +102,29 @@ def _median(items, key) -> float:
     return float(np.median([r[key] for r in items]))
 
 
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    """A GitHub Markdown table of already formatted cells."""
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
 def summary_markdown(summary: list[dict]) -> str:
     """A Markdown table: collision rate with its Wilson interval, speed with its t interval;
     TTC, controller and env-step times are medians over episodes of per-episode values."""
-    head = ("| controller | env | density | params | episodes | collisions [95 % CI] | "
-            "off road | mean speed m/s [95 % CI] | median min TTC s | RMS jerk m/s^3 | "
-            "lane changes | controller us | env step us |")
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for s in summary:
-        lines.append(
-            f"| {s['controller']} | {s['env']} | {s['density']:g} | {s['params'] or '{}'} | "
-            f"{s['episodes']} | {100 * s['collision_rate']:.1f} % "
-            f"[{100 * s['collision_ci_low']:.1f}, {100 * s['collision_ci_high']:.1f}] | "
-            f"{100 * s['offroad_rate']:.0f} % | {s['mean_speed_mps']:.2f} "
-            f"[{s['mean_speed_ci_low']:.2f}, {s['mean_speed_ci_high']:.2f}] | "
-            f"{s['min_ttc_s']:.2f} | {s['rms_jerk_mps3']:.2f} | {s['lane_changes']:.1f} | "
-            f"{s['controller_us']:.0f} | {s['env_step_us']:.0f} |")
-    return "\n".join(lines) + "\n"
+    header = ["controller", "env", "density", "params", "episodes", "collisions [95 % CI]",
+              "off road", "mean speed m/s [95 % CI]", "median min TTC s", "RMS jerk m/s^3",
+              "lane changes", "controller us", "env step us"]
+    rows = [[s["controller"], s["env"], f"{s['density']:g}", s["params"] or "{}",
+             str(s["episodes"]),
+             f"{100 * s['collision_rate']:.1f} % [{100 * s['collision_ci_low']:.1f}, "
+             f"{100 * s['collision_ci_high']:.1f}]",
+             f"{100 * s['offroad_rate']:.0f} %",
+             f"{s['mean_speed_mps']:.2f} [{s['mean_speed_ci_low']:.2f}, "
+             f"{s['mean_speed_ci_high']:.2f}]",
+             f"{s['min_ttc_s']:.2f}", f"{s['rms_jerk_mps3']:.2f}", f"{s['lane_changes']:.1f}",
+             f"{s['controller_us']:.0f}", f"{s['env_step_us']:.0f}"] for s in summary]
+    return markdown_table(header, rows)
 
 
 def write_exports(store, out: Path, experiment=None) -> list[dict]:

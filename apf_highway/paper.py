@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from apf_highway.errors import UsageError
-from apf_highway.exports import atomic_save_figure, atomic_write_text, csv_text
+from apf_highway.exports import atomic_save_figure, atomic_write_text, csv_text, markdown_table
 from apf_highway.params import FieldParams
 from apf_highway.pointrobot import Obstacle, Robot, path_metrics, simulate
 
@@ -96,14 +96,11 @@ def run_paper(out: Path, scenarios: Path | None = None) -> Path:
 
 
 def metrics_markdown(rows: list[dict]) -> str:
-    head = ("| figure | variant | reached | collided | time s | length m | min clearance m | "
-            "max curvature 1/m | mean curvature 1/m | max lateral dev. m |")
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for r in rows:
-        lines.append(
-            f"| {r['figure']} | {r['variant']} | {'yes' if r['reached_goal'] else 'no'} | "
-            f"{'yes' if r['collided'] else 'no'} | {r['time_to_goal_s']:.2f} | "
-            f"{r['path_length_m']:.2f} | {r['min_clearance_m']:.2f} | "
-            f"{r['max_abs_curvature_1pm']:.3f} | {r['mean_abs_curvature_1pm']:.3f} | "
-            f"{r['max_lateral_deviation_m']:.2f} |")
-    return "\n".join(lines) + "\n"
+    header = ["figure", "variant", "reached", "collided", "time s", "length m",
+              "min clearance m", "max curvature 1/m", "mean curvature 1/m", "max lateral dev. m"]
+    cells = [[r["figure"], r["variant"], "yes" if r["reached_goal"] else "no",
+              "yes" if r["collided"] else "no", f"{r['time_to_goal_s']:.2f}",
+              f"{r['path_length_m']:.2f}", f"{r['min_clearance_m']:.2f}",
+              f"{r['max_abs_curvature_1pm']:.3f}", f"{r['mean_abs_curvature_1pm']:.3f}",
+              f"{r['max_lateral_deviation_m']:.2f}"] for r in rows]
+    return markdown_table(header, cells)
