@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -183,7 +184,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupt(signum, _frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: list[str] | None = None) -> int:
+    signal.signal(signal.SIGTERM, _interrupt)  # a killed run stops like Ctrl-C: rows are kept
     if os.environ.get("SDL_VIDEODRIVER", "dummy") == "dummy":  # 'dummy' renders black frames
         os.environ["SDL_VIDEODRIVER"] = "offscreen"
     try:

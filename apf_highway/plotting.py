@@ -34,13 +34,13 @@ def collision_and_speed(summary: list[dict]):
     labels = [_label(s) for s in summary]
     colours = [COLOURS.get(s["controller"], "k") for s in summary]
     rate = np.array([s["collision_rate"] for s in summary]) * 100
-    lo = rate - np.array([s["collision_ci_low"] for s in summary]) * 100
-    hi = np.array([s["collision_ci_high"] for s in summary]) * 100 - rate
+    lo = np.maximum(rate - np.array([s["collision_ci_low"] for s in summary]) * 100, 0)
+    hi = np.maximum(np.array([s["collision_ci_high"] for s in summary]) * 100 - rate, 0)
     axes[0].barh(y, rate, color=colours, xerr=[lo, hi], capsize=3)
     axes[0].set_xlabel("collision rate [%] (Wilson 95 %)")
     speed = np.array([s["mean_speed_mps"] for s in summary])
-    s_lo = speed - np.array([s["mean_speed_ci_low"] for s in summary])
-    s_hi = np.array([s["mean_speed_ci_high"] for s in summary]) - speed
+    s_lo = np.maximum(speed - np.array([s["mean_speed_ci_low"] for s in summary]), 0)
+    s_hi = np.maximum(np.array([s["mean_speed_ci_high"] for s in summary]) - speed, 0)
     axes[1].barh(y, speed, color=colours, xerr=[s_lo, s_hi], capsize=3)
     axes[1].set_xlabel("mean forward speed [m/s] (95 %)")
     axes[1].set_xlim(max(0.0, speed.min() - 5), speed.max() + 2)
@@ -55,10 +55,10 @@ def speed_vs_safety(summary: list[dict]):
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     for s in summary:
         ax.errorbar(100 * s["collision_rate"], s["mean_speed_mps"],
-                    xerr=[[100 * (s["collision_rate"] - s["collision_ci_low"])],
-                          [100 * (s["collision_ci_high"] - s["collision_rate"])]],
-                    yerr=[[s["mean_speed_mps"] - s["mean_speed_ci_low"]],
-                          [s["mean_speed_ci_high"] - s["mean_speed_mps"]]],
+                    xerr=[[max(100 * (s["collision_rate"] - s["collision_ci_low"]), 0)],
+                          [max(100 * (s["collision_ci_high"] - s["collision_rate"]), 0)]],
+                    yerr=[[max(s["mean_speed_mps"] - s["mean_speed_ci_low"], 0)],
+                          [max(s["mean_speed_ci_high"] - s["mean_speed_mps"], 0)]],
                     fmt="o", color=COLOURS.get(s["controller"], "k"), capsize=3)
         ax.annotate(_label(s), (100 * s["collision_rate"], s["mean_speed_mps"]), fontsize=7,
                     xytext=(4, 3), textcoords="offset points")

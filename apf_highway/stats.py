@@ -21,7 +21,8 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     denom = 1 + z**2 / n
     centre = (p + z**2 / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # Clamp: rounding must never put the observed rate outside its own interval.
+    return max(0.0, min(centre - half, p)), min(1.0, max(centre + half, p))
 
 
 def t_quantile(dof: int) -> float:

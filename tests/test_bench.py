@@ -91,3 +91,10 @@ def test_resume_skips_done_and_retries_failed(tmp_path, monkeypatch):
     other = Experiment(envs=("highway-fast-v0",), controllers=("circular",), seeds=(0,))
     with pytest.raises(UsageError, match="different experiment"):
         bench.run_bench(other, tmp_path, workers=1, quiet=True)
+
+
+def test_wilson_interval_always_contains_the_rate():
+    for n in range(1, 200):
+        for k in (0, n // 3, n):
+            low, high = wilson_interval(k, n)
+            assert 0.0 <= low <= k / n <= high <= 1.0

@@ -65,3 +65,30 @@ def test_help_of_every_subcommand():
     for sub in ("episode", "bench", "paper", "video"):
         result = run([sub, "--help"])
         assert result.returncode == 0 and "usage" in result.stdout
+
+
+@pytest.mark.episode
+def test_interrupted_bench_keeps_finished_rows_and_resumes(tmp_path):
+    import signal
+    import sqlite3
+    import time
+
+    args = ["bench", "--env", "highway-fast-v0", "--controllers", "focal-relative",
+            "--seeds", "2060:2072", "--workers", "1", "--out", str(tmp_path)]
+    proc = subprocess.Popen(CLI + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    db = tmp_path / "results.sqlite"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:  # wait for the first finished episode
+        if db.exists() and sqlite3.connect(db).execute(
+                "SELECT count(*) FROM episodes").fetchone()[0] >= 1:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "finished episodes are kept" in err
+    kept = sqlite3.connect(db).execute("SELECT count(*) FROM episodes").fetchone()[0]
+    assert 1 <= kept < 12
+    result = run(args + ["--quiet"])
+    assert result.returncode == 0
+    assert f"{12 - kept} episodes run, {kept} already done" in result.stdout
+    assert sqlite3.connect(db).execute("SELECT count(*) FROM episodes").fetchone()[0] == 12
