@@ -121,8 +121,8 @@ def cmd_video(args) -> int:
     specs = [EpisodeSpec(args.env, c, args.seed, args.density, params) for c in names]
     for spec in specs:
         _check_episode_names(spec)
-    for path in record_comparison(specs, Path(args.out), overlay=not args.no_overlay):
-        print(path)
+    for path, note in record_comparison(specs, Path(args.out), overlay=not args.no_overlay):
+        print(f"{path}  ({note})")
     return 0
 
 

@@ -89,14 +89,19 @@ def record_episode(spec: EpisodeSpec, path: Path, overlay: bool = True):
                      "record_wall_s": time.perf_counter() - t0}
 
 
-def record_comparison(specs: list[EpisodeSpec], out: Path, overlay: bool = True) -> list[Path]:
-    """One clip per spec, plus a stacked clip of the first two (same seed, same frame rate)."""
+def record_comparison(specs: list[EpisodeSpec], out: Path, overlay: bool = True
+                      ) -> list[tuple[Path, str]]:
+    """One clip per spec, plus a stacked clip of the first two (same seed, same frame rate).
+    Returns (path, one-line description) per clip."""
     out = Path(out)
-    paths = []
+    paths, notes = [], []
     for spec in specs:
         path = out / f"{spec.env}_{spec.controller}_seed{spec.seed}.mp4"
-        record_episode(spec, path, overlay)
+        metrics, _ = record_episode(spec, path, overlay)
         paths.append(path)
+        notes.append(f"{spec.controller}: crashed={metrics.crashed} "
+                     f"mean_speed={metrics.mean_speed_mps:.1f} m/s "
+                     f"lane_changes={metrics.lane_changes}")
     if len(paths) >= 2:
         import imageio.v2 as imageio
 
@@ -110,4 +115,5 @@ def record_comparison(specs: list[EpisodeSpec], out: Path, overlay: bool = True)
             for k in range(n):
                 writer.append_data(np.vstack([a[min(k, len(a) - 1)], b[min(k, len(b) - 1)]]))
         paths.append(stacked)
-    return paths
+        notes.append(f"{specs[0].controller} (top) vs {specs[1].controller} (bottom)")
+    return list(zip(paths, notes, strict=True))
