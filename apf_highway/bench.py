@@ -220,11 +220,12 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
     from apf_highway.exports import write_exports
 
     out = Path(out)
-    workers = workers or os.cpu_count() or 1
-    if workers < 1:
-        raise UsageError(f"--workers {workers} must be >= 1")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise UsageError(f"workers {workers!r} must be an integer >= 1")
     if backend not in ("local", "ray"):
-        raise UsageError(f"--backend {backend!r}; valid: local, ray")
+        raise UsageError(f"backend {backend!r} is unknown; valid: local, ray")
     with ResultsStore(out / "results.sqlite") as store:
         previous = store.get_meta("experiment")
         if previous is not None and previous != exp.fingerprint() and not force:

@@ -83,7 +83,7 @@ def cmd_bench(args) -> int:
     flags = {"envs": args.env, "controllers": args.controllers, "seeds": args.seeds,
              "densities": args.density, "set": _sweep_pairs(args.set)}
     exp, options = load_experiment(args.experiment, flags)
-    workers = args.workers or options.get("workers")
+    workers = args.workers if args.workers is not None else options.get("workers")
     backend = args.backend or options.get("backend") or "local"
     result = run_bench(exp, Path(args.out), workers=workers, backend=backend,
                        ray_address=args.ray_address, force=args.force, quiet=args.quiet)

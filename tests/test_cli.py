@@ -33,6 +33,12 @@ BAD_INPUTS = [
     (["bench", "--set", "field.b_m=1,-2", "--out", "{tmp}/o"], "field.b_m=-2.0 is out of range"),
     (["bench", "--density", "-1", "--out", "{tmp}/o"], "must be > 0"),
     (["bench", "--seeds", "0:1"], "the following arguments are required: --out"),
+    (["bench", "{tmp}/workers.toml", "--out", "{tmp}/o"], "workers 'two' must be an integer"),
+    (["bench", "--workers", "0", "--seeds", "0:1", "--out", "{tmp}/o"], "workers 0 must be"),
+    (["video", "--controllers", "focal-relative,nope", "--out", "{tmp}/v"],
+     "unknown controller 'nope'"),
+    (["paper", "--experiment", "{tmp}/bad.toml", "--out", "{tmp}/p"],
+     "malformed scenario file"),
     (["nothing"], "invalid choice: 'nothing'"),
 ]
 
@@ -41,6 +47,7 @@ BAD_INPUTS = [
 def test_bad_input_exits_2_with_one_line(tmp_path, args, message):
     (tmp_path / "bad.toml").write_text("envs = [\n")
     (tmp_path / "typo.toml").write_text('seedz = "0:3"\n')
+    (tmp_path / "workers.toml").write_text('workers = "two"\nseeds = "0:1"\n')
     result = run([a.replace("{tmp}", str(tmp_path)) for a in args])
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
