@@ -46,3 +46,16 @@ def test_overlay_draws_the_field_of_a_nearby_car(tmp_path):
     band = changed[max(y - 12, 13):y + 12, max(x - 80, 0):x]
     assert band.sum() > 20
     env.close()
+
+
+@pytest.mark.episode
+def test_gif_plays_at_the_simulation_frequency(tmp_path):
+    from PIL import Image
+
+    path = tmp_path / "clip.gif"
+    _, timing = record_episode(EpisodeSpec("highway-fast-v0", "idm-mobil", 2031), path,
+                               overlay=False)
+    with Image.open(path) as gif:
+        assert gif.size == (600, 150)
+        assert gif.n_frames == timing["frames"]
+        assert gif.info["duration"] == 1000 / timing["fps"]  # ms per frame: real time
