@@ -119,6 +119,7 @@ class APFController:
         gap_here = np.abs(r[:, 1]) - fp.width_m
         gap_target = np.abs(scene.obs_sd[:, 1] - d_target) - fp.width_m
         lateral_gap = np.maximum(np.minimum(gap_here, gap_target), 0.0)
+        # In the ego's path: weight 1 up to corridor_margin_m of lateral gap, 0 from 0.5 m more.
         in_path = np.clip(1.0 - (lateral_gap - cp.corridor_margin_m) / 0.5, 0.0, 1.0)
         push = cp.k_long * fields.repulsion_intensity(eta) * np.sign(r[:, 0]) * in_path
         v_des = min(cp.v_des_mps, scene.speed_limit_mps)
