@@ -60,7 +60,7 @@ class MetricsRecorder:
         s_ego, _ = lane.local_coordinates(ego.position)
         heading_err = ego.heading - lane.heading_at(s_ego)
         self.speeds.append(float(ego.speed * np.cos(heading_err)))
-        self._neighbours(core, ego, lane)
+        self._neighbours(core, ego, lane, s_ego)
         index = ego.lane_index
         if self.last_lane is not None and index[:2] == self.last_lane[:2] \
                 and index[2] != self.last_lane[2]:
@@ -71,7 +71,8 @@ class MetricsRecorder:
         if env_step_s is not None:
             self.env_step_s.append(env_step_s)
 
-    def _neighbours(self, core, ego, lane) -> None:
+    def _neighbours(self, core, ego, lane, s_ego: float) -> None:
+        """Update the minimum bumper gap to any car and the minimum TTC to the leader."""
         others = [v for v in core.road.vehicles if v is not ego
                   and np.linalg.norm(v.position - ego.position) < GAP_SEARCH_RADIUS_M]
         if others:
@@ -84,7 +85,7 @@ class MetricsRecorder:
         front, _ = core.road.neighbour_vehicles(ego, ego.lane_index)
         if front is not None:
             s_front, _ = lane.local_coordinates(front.position)
-            gap = s_front - s_ego_of(lane, ego) - (ego.LENGTH + front.LENGTH) / 2
+            gap = s_front - s_ego - (ego.LENGTH + front.LENGTH) / 2
             closing = ego.speed - front.speed * np.cos(front.heading - ego.heading)
             if closing > 1e-6:
                 self.min_ttc = min(self.min_ttc, max(gap, 0.0) / closing)
@@ -106,10 +107,6 @@ class MetricsRecorder:
             env_step_us=_median_us(self.env_step_s),
             steps=len(self.speeds),
         )
-
-
-def s_ego_of(lane, vehicle) -> float:
-    return float(lane.local_coordinates(vehicle.position)[0])
 
 
 def _median_us(samples: list[float]) -> float:
