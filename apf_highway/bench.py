@@ -19,7 +19,7 @@ from pathlib import Path
 
 from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
-from apf_highway.params import Params, split_key
+from apf_highway.params import Params, normalise_overrides, split_key
 from apf_highway.store import ResultsStore, canonical_params
 
 EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "workers",
@@ -50,6 +50,7 @@ class Experiment:
 
         for env, density, overrides, controller, seed in itertools.product(
                 self.envs, self.densities, self.grid(), self.controllers, self.seeds):
+            overrides = normalise_overrides(overrides)
             params = Params().with_overrides(overrides)
             dens = density if density is not None else default_config(env).get(
                 "vehicles_density", 0.0)

@@ -193,6 +193,17 @@ def _coerce(dotted: str, raw: Any, ftype: Any) -> Any:
         raise UsageError(f"{dotted}={raw!r} is not a number; allowed: a finite number") from None
 
 
+def normalise_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
+    """Overrides with each value in its field's type (so '0.2' from the CLI equals 0.2 from a
+    TOML file); unknown keys and invalid values raise UsageError."""
+    out = {}
+    for dotted, raw in overrides.items():
+        section, key = split_key(dotted)
+        ftype = {f.name: f.type for f in dataclasses.fields(type(getattr(Params(), section)))}[key]
+        out[dotted] = _coerce(dotted, raw, ftype)
+    return out
+
+
 def parse_assignment(text: str) -> tuple[str, str]:
     """`key=value` -> (key, value); UsageError if there is no '='."""
     if "=" not in text:

@@ -39,6 +39,10 @@ def test_grid_expands_product_and_validates(tmp_path):
     assert {(g["field.kv"], g["field.b_m"]) for g in grid} == {
         ("0", "1"), ("0", "1.5"), ("0.2", "1"), ("0.2", "1.5")}
     assert len(list(exp.specs())) == 8
+    # The store key does not depend on whether a value came as text (CLI) or a number (TOML).
+    from_toml = Experiment(controllers=("focal-relative",), seeds=(0,), fixed={"field.kv": 0.2})
+    from_cli = Experiment(controllers=("focal-relative",), seeds=(0,), fixed={"field.kv": "0.2"})
+    assert [k for k, _ in from_toml.specs()] == [k for k, _ in from_cli.specs()]
     with pytest.raises(UsageError, match="field.kv"):
         load_experiment(None, {"set": {"field.kv": "0,-1"}})
     bad = tmp_path / "bad.toml"
