@@ -58,6 +58,8 @@ class Experiment:
             yield key, EpisodeSpec(env, controller, int(seed), density, params)
 
     def fingerprint(self) -> str:
+        """What makes two runs the same experiment: everything but the seeds (so a run can be
+        extended with more seeds in the same folder)."""
         return json.dumps({"envs": self.envs, "controllers": self.controllers,
                            "densities": self.densities, "fixed": self.fixed,
                            "sweep": self.sweep}, sort_keys=True, default=str)
@@ -234,8 +236,9 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
                              "or --force to add to it")
         store.set_meta("experiment", exp.fingerprint())
         done = store.done_keys()
-        todo = [(k, s) for k, s in exp.specs() if k not in done]
-        total = len(todo) + len(done & {k for k, _ in exp.specs()})
+        specs = list(exp.specs())
+        todo = [(k, s) for k, s in specs if k not in done]
+        total = len(specs)
         progress = Progress(len(todo), stream=_Null() if quiet else sys.stderr)
         t0 = time.monotonic()
         failed = 0
