@@ -111,6 +111,10 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
         if unknown:
             raise UsageError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; valid: "
                              f"{', '.join(EXPERIMENT_KEYS)}")
+        for table in ("set", "sweep"):
+            if not isinstance(data.get(table, {}), dict):
+                raise UsageError(f"{path}: '{table}' must be a table of parameter = value(s), "
+                                 f'e.g. [{table}] "field.kv" = 0.2')
     merged = {**data, **{k: v for k, v in overrides.items() if v is not None}}
     exp = Experiment()
     if "envs" in merged:

@@ -34,6 +34,7 @@ BAD_INPUTS = [
     (["bench", "--density", "-1", "--out", "{tmp}/o"], "must be > 0"),
     (["bench", "--seeds", "0:1"], "the following arguments are required: --out"),
     (["bench", "{tmp}/workers.toml", "--out", "{tmp}/o"], "workers 'two' must be an integer"),
+    (["bench", "{tmp}/settable.toml", "--out", "{tmp}/o"], "'set' must be a table"),
     (["bench", "--workers", "0", "--seeds", "0:1", "--out", "{tmp}/o"], "workers 0 must be"),
     (["video", "--controllers", "focal-relative,nope", "--out", "{tmp}/v"],
      "unknown controller 'nope'"),
@@ -48,6 +49,7 @@ def test_bad_input_exits_2_with_one_line(tmp_path, args, message):
     (tmp_path / "bad.toml").write_text("envs = [\n")
     (tmp_path / "typo.toml").write_text('seedz = "0:3"\n')
     (tmp_path / "workers.toml").write_text('workers = "two"\nseeds = "0:1"\n')
+    (tmp_path / "settable.toml").write_text('set = 5\n')
     result = run([a.replace("{tmp}", str(tmp_path)) for a in args])
     assert result.returncode == 2, result.stderr
     lines = result.stderr.strip().splitlines()
