@@ -73,8 +73,6 @@ def _check_episode_names(spec) -> None:
                          f"{', '.join(CONTROLLERS)}")
     if spec.env not in ENVS:
         raise UsageError(f"unknown env {spec.env!r}; valid: {', '.join(ENVS)}")
-    if spec.density is not None and not spec.density > 0:
-        raise UsageError(f"--density {spec.density!r} must be > 0")
 
 
 def cmd_bench(args) -> int:

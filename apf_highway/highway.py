@@ -71,11 +71,11 @@ def make_env(env_id: str, density: float | None = None, render: bool = False,
         config["duration"] = duration_s
     if vehicles_count is not None:
         config["vehicles_count"] = vehicles_count
-    return _continuous_class(env_id)(config=config, render_mode="rgb_array" if render else None)
+    return _rewardless_class(env_id)(config=config, render_mode="rgb_array" if render else None)
 
 
 @functools.cache
-def _continuous_class(env_id: str) -> type:
+def _rewardless_class(env_id: str) -> type:
     """`env_id`'s class without rewards: merge-v0 and roundabout-v0 (highway-env 1.12.1) compute
     theirs with `action in [0, 2]`, which raises for a continuous action array. No driver here
     uses rewards, so every env reports 0."""
