@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= results
 
-.PHONY: demo test test-all lint clean
+.PHONY: demo test test-all lint bench clean
 
 $(BIN)/apf-highway: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,13 @@ test: $(BIN)/apf-highway
 
 test-all: $(BIN)/apf-highway
 	$(BIN)/python -m pytest -q -m ''
+
+# The README's full benchmark (about 80 min on 2 cores for 1000 episodes; resumable).
+bench: $(BIN)/apf-highway
+	$(BIN)/apf-highway bench experiments/highway.toml --out $(OUT)/highway
+	$(BIN)/apf-highway bench experiments/kv_sweep.toml --out $(OUT)/kv_sweep
+	$(BIN)/apf-highway bench experiments/other_envs.toml --out $(OUT)/other_envs
+	$(BIN)/apf-highway bench experiments/racetrack.toml --out $(OUT)/racetrack
 
 lint: $(BIN)/apf-highway
 	$(BIN)/ruff check apf_highway tests experiments
