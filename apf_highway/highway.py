@@ -90,8 +90,9 @@ def _rewardless_class(env_id: str) -> type:
     return type(f"{base.__name__}NoReward", (base,), {"_rewards": _rewards, "_reward": _reward})
 
 
-def simulation_frequency(env) -> int:
-    return int(env.unwrapped.config["simulation_frequency"])
+def simulation_frequency(env_id: str) -> int:
+    """Simulation frequency of `env_id` [Hz]: the policy and video frame rate by default."""
+    return int(default_config(env_id)["simulation_frequency"])
 
 
 class IDMReference:

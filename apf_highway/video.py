@@ -17,6 +17,7 @@ from PIL import Image, ImageDraw
 
 from apf_highway import fields
 from apf_highway.episode import EpisodeSpec, run_episode
+from apf_highway.highway import simulation_frequency
 
 FORCE_PX_PER_UNIT = 12.0
 
@@ -79,9 +80,7 @@ def record_episode(spec: EpisodeSpec, path: Path, overlay: bool = True):
 
     t0 = time.perf_counter()
     metrics = run_episode(spec, render=True, on_frame=on_frame)
-    from apf_highway.highway import default_config
-
-    fps = int(default_config(spec.env)["simulation_frequency"])
+    fps = simulation_frequency(spec.env)
     with _writer(Path(path), fps) as writer:
         for frame in frames:
             writer.append_data(frame)
@@ -108,10 +107,7 @@ def record_comparison(specs: list[EpisodeSpec], out: Path, overlay: bool = True
         a, b = (imageio.mimread(p, memtest=False) for p in paths[:2])
         n = max(len(a), len(b))
         stacked = out / f"{specs[0].env}_{specs[0].controller}_vs_{specs[1].controller}.mp4"
-        from apf_highway.highway import default_config
-
-        fps = int(default_config(specs[0].env)["simulation_frequency"])
-        with _writer(stacked, fps) as writer:
+        with _writer(stacked, simulation_frequency(specs[0].env)) as writer:
             for k in range(n):
                 writer.append_data(np.vstack([a[min(k, len(a) - 1)], b[min(k, len(b) - 1)]]))
         paths.append(stacked)
