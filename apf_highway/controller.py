@@ -104,36 +104,58 @@ class APFController:
         r = points[:, None, :] - scene.obs_sd[None, :, :]
         eta, grad = fields.obstacle_eta(r, geo, scene.ego_v[0], fp)
         lane_potential = fields.repulsive_potential(eta[1:], fp.k_rep).sum(axis=-1)
-        target = self.selector.update(scene, lane_potential, self.t)
+        d_here = scene.lane_d[scene.current]
+        cannot_stop = self._braking_need(scene, r[0], d_here) < -self.params.controller.b_max_mps2
+        target, speed_cap = self.selector.update(scene, lane_potential, self.t,
+                                                 emergency=cannot_stop)
         force = fields.repulsive_force(eta[0], grad[0], fp.k_rep)
-        accel = self._longitudinal(scene, r[0], eta[0], scene.lane_d[target])
+        accel = self._longitudinal(scene, r[0], eta[0], scene.lane_d[target], speed_cap)
         steering = self._steering(scene, force[:, 1].sum(), scene.lane_d[target])
         return Decision(scene, geo, eta[0], force.sum(axis=0), accel, steering, target)
 
-    def _longitudinal(self, scene: Scene, r: np.ndarray, eta: np.ndarray, d_target: float
-                      ) -> float:
-        """Acceleration [m/s^2]: goal term + in-path repulsion, capped by braking authority."""
-        fp, cp = self.params.field, self.params.controller
+    def _longitudinal(self, scene: Scene, r: np.ndarray, eta: np.ndarray, d_target: float,
+                      speed_cap_mps: float = np.inf) -> float:
+        """Acceleration [m/s^2]: goal term (towards the desired speed, or the gap-seeking speed
+        cap) + in-path repulsion, capped by braking authority; never below a standstill."""
+        cp = self.params.controller
         v_s = scene.ego_v[0]
-        # Lateral gap to the ego's own footprint, here and at the target lane centre.
+        in_path = self._in_path(scene, r, d_target)
+        push = cp.k_long * fields.repulsion_intensity(eta) * np.sign(r[:, 0]) * in_path
+        v_des = min(cp.v_des_mps, scene.speed_limit_mps, speed_cap_mps)
+        accel = desired_speed(v_s, v_des, self.params.road) + push.sum()
+        accel = _clamp(float(accel), -cp.b_max_mps2, cp.a_max_mps2)
+        needed = self._braking_need(scene, r, d_target, in_path)
+        if needed < -cp.brake_engage_mps2:
+            accel = min(accel, needed)
+        accel = max(accel, -cp.b_max_mps2)
+        # Never reverse: brake at most to a standstill within one policy step (highway-env's
+        # cars keep integrating a negative speed, and a reversing ego with steering turns across
+        # the road).
+        return float(max(accel, min(-v_s / self.dt, cp.a_max_mps2)))
+
+    def _in_path(self, scene: Scene, r: np.ndarray, d_target: float) -> np.ndarray:
+        """Weight in [0, 1] of each obstacle being in the ego's path: 1 up to `corridor_margin_m`
+        of lateral gap (here or at the target lane centre), 0 from 0.5 m more."""
+        fp, cp = self.params.field, self.params.controller
         gap_here = np.abs(r[:, 1]) - fp.width_m
         gap_target = np.abs(scene.obs_sd[:, 1] - d_target) - fp.width_m
         lateral_gap = np.maximum(np.minimum(gap_here, gap_target), 0.0)
-        # In the ego's path: weight 1 up to corridor_margin_m of lateral gap, 0 from 0.5 m more.
-        in_path = np.clip(1.0 - (lateral_gap - cp.corridor_margin_m) / 0.5, 0.0, 1.0)
-        push = cp.k_long * fields.repulsion_intensity(eta) * np.sign(r[:, 0]) * in_path
-        v_des = min(cp.v_des_mps, scene.speed_limit_mps)
-        accel = desired_speed(v_s, v_des, self.params.road) + push.sum()
-        accel = _clamp(float(accel), -cp.b_max_mps2, cp.a_max_mps2)
+        return np.clip(1.0 - (lateral_gap - cp.corridor_margin_m) / 0.5, 0.0, 1.0)
+
+    def _braking_need(self, scene: Scene, r: np.ndarray, d_target: float,
+                      in_path: np.ndarray | None = None) -> float:
+        """Deceleration [m/s^2, <= 0] that stops the ego `brake_gap_min_m` short of every car
+        ahead in its path it is closing on, -c^2 / (2 gap); 0 when there is none."""
+        fp, cp = self.params.field, self.params.controller
+        if in_path is None:
+            in_path = self._in_path(scene, r, d_target)
         ahead = (r[:, 0] < 0) & (in_path > 0)
-        if ahead.any():
-            gap = -r[ahead, 0] - fp.length_m
-            closing = v_s - scene.obs_v[ahead, 0]
-            room = np.maximum(gap - cp.brake_gap_min_m, 0.1)
-            needed = float(np.where(closing > 0, -closing**2 / (2 * room), np.inf).min())
-            if needed < -cp.brake_engage_mps2:
-                accel = min(accel, needed)
-        return float(max(accel, -cp.b_max_mps2))
+        if not ahead.any():
+            return 0.0
+        gap = -r[ahead, 0] - fp.length_m
+        closing = scene.ego_v[0] - scene.obs_v[ahead, 0]
+        room = np.maximum(gap - cp.brake_gap_min_m, 0.1)
+        return min(float(np.where(closing > 0, -closing**2 / (2 * room), 0.0).min()), 0.0)
 
     def _steering(self, scene: Scene, obstacle_force_d: float, d_target: float) -> float:
         """Steering angle [rad] from the lateral terms, via heading and the bicycle model."""

@@ -124,6 +124,11 @@ class ControllerParams(_Validated):
     safe_gap_min_m: float = _p(4.0, 0.0, doc="lane change: min bumper gap either side [m]")
     b_safe_mps2: float = _p(3.0, 0.0, strict=True,
                             doc="lane change: max braking imposed on the new follower [m/s^2]")
+    emergency_lane_change: bool = True
+    gap_seek: bool = False
+    seek_dv_mps: float = _p(3.0, 0.0, strict=True,
+                            doc="gap seeking: drop back this much below the blocking car [m/s]")
+    seek_timeout_s: float = _p(8.0, 0.0, doc="gap seeking: give up on one lane after [s]")
     lane_change_cooldown_s: float = _p(3.0, 0.0, doc="min time between lane changes [s]")
     brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
     brake_engage_mps2: float = _p(1.0, 0.0, doc="braking authority engages above this need [m/s^2]")

@@ -7,6 +7,7 @@ from apf_highway.controller import APFController
 from apf_highway.episode import EpisodeSpec, drive, run_episode
 from apf_highway.fields import SHAPES
 from apf_highway.highway import make_env, staged_scene
+from apf_highway.params import Params
 from apf_highway.scene import ObservationError, read_observation
 
 EGO_S = 100.0
@@ -47,10 +48,10 @@ def test_empty_road_gives_finite_action_and_speeds_up():
     assert ctrl.last.accel_mps2 > 0 and np.isfinite(ctrl.last.steering_rad)
 
 
-def _staged(shape, cars, cut_in=None, duration=15.0, ego_lane=1, ego_speed=25.0):
+def _staged(shape, cars, cut_in=None, duration=15.0, ego_lane=1, ego_speed=25.0, params=None):
     env, obs = staged_scene("highway-fast-v0", (ego_lane, EGO_S, ego_speed), cars, cut_in,
                             duration_s=duration)
-    ctrl = APFController(shape)
+    ctrl = APFController(shape, params)
     trace = []
 
     def on_frame(env_, _driver):
@@ -94,6 +95,19 @@ def test_cut_in_is_survived_by_braking(shape):
 
 @pytest.mark.episode
 @pytest.mark.parametrize("shape", SHAPES)
+def test_crawling_car_too_close_to_stop_for_is_escaped_by_an_emergency_lane_change(shape):
+    """25 m/s towards a 2 m/s car 35 m ahead (stopping needs 8 m/s^2, the limit is 5); both
+    neighbour lanes have a car 12 m ahead at 25 m/s, too close for a normal change."""
+    cars = [(1, EGO_S + 40, 2.0), (0, EGO_S + 17, 25.0), (2, EGO_S + 17, 25.0)]
+    metrics, trace, _ = _staged(shape, cars, duration=6)
+    assert not metrics.crashed and not metrics.offroad
+    assert trace[-1, 0] != 1
+    off = Params().with_overrides({"controller.emergency_lane_change": False})
+    assert _staged(shape, cars, duration=6, params=off)[0].crashed  # what the escape avoids
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", SHAPES)
 def test_car_in_next_lane_at_same_s_does_not_push_ego_out(shape):
     metrics, trace, _ = _staged(shape, [(2, EGO_S, 25.0), (0, EGO_S, 25.0)], duration=8,
                                 ego_speed=25.0)
@@ -133,4 +147,21 @@ def test_car_overlapping_the_ego_gives_a_finite_braking_action():
     ctrl.reset(env)
     action = ctrl.act(obs)
     assert np.all(np.isfinite(action)) and action[0] < 0  # brakes
+    env.close()
+
+
+def test_braking_stops_at_a_standstill_and_never_reverses():
+    """Behind a stopped car, 0.5 m/s: the brake brings the ego exactly to rest in one policy step
+    (not to -0.5 m/s); a rolling-back ego accelerates forward to rest."""
+    import dataclasses
+
+    from apf_highway.scene import build_scene
+
+    env, obs = staged_scene("highway-fast-v0", (1, EGO_S, 0.5), [(1, EGO_S + 6.5, 0.0)])
+    ctrl = APFController("focal-relative")
+    ctrl.reset(env)
+    scene = build_scene(obs, ctrl.tracker)
+    assert ctrl.decide(scene).accel_mps2 == pytest.approx(-0.5 / ctrl.dt)
+    rolling_back = dataclasses.replace(scene, ego_v=np.array([-0.4, 0.0]))
+    assert ctrl.decide(rolling_back).accel_mps2 == pytest.approx(0.4 / ctrl.dt)
     env.close()

@@ -1,0 +1,87 @@
+"""Lane selection on hand-made scenes: route values, gap seeking, emergency escape (fast)."""
+
+import numpy as np
+import pytest
+
+from apf_highway.lane_selection import (
+    LaneSelector,
+    is_safe,
+    lane_neighbours,
+    route_value,
+    seek_speed,
+)
+from apf_highway.params import ControllerParams, FieldParams, Params
+from apf_highway.scene import Scene
+
+LANE_W = 4.0
+FIELD = FieldParams()
+
+
+def scene(cars, ego_lane=1, ego_speed=25.0, lanes=3):
+    """Straight road with `lanes` lanes, ego at s = 0 in `ego_lane`; cars: (lane, ds, speed)."""
+    lane_d = (np.arange(lanes) - ego_lane) * LANE_W
+    sd = np.array([[ds, lane_d[lane]] for lane, ds, _ in cars], dtype=float).reshape(-1, 2)
+    v = np.array([[speed, 0.0] for *_, speed in cars], dtype=float).reshape(-1, 2)
+    return Scene(ego_sd=np.zeros(2), ego_v=np.array([ego_speed, 0.0]), obs_sd=sd, obs_v=v,
+                 lanes=tuple(("a", "b", k) for k in range(lanes)), lane_d=lane_d,
+                 current=ego_lane, lane_width_m=LANE_W, lane=None, heading=0.0,
+                 speed=ego_speed, position=np.zeros(2))
+
+
+def test_route_value_reaches_a_free_lane_through_a_busy_neighbour():
+    free = np.array([30.0, 20.0, 21.0, 22.0])
+    value = route_value(free, current=3, penalty_mps=2.0)
+    np.testing.assert_allclose(value, [30.0, 28.0, 26.0, 22.0])  # the ego's own lane unchanged
+    np.testing.assert_allclose(route_value(free, current=0, penalty_mps=2.0), [30, 20, 21, 22])
+
+
+def test_seek_speed_drops_back_only_when_there_is_room_behind():
+    params = ControllerParams()
+    # Neighbour lane 0: a car alongside (bumper gap < 0) at 21 m/s, nothing behind.
+    nb = lane_neighbours(scene([(0, 1.0, 21.0)]), FIELD)
+    assert seek_speed(nb, 0, 22.0, params) == pytest.approx(21.0 - params.seek_dv_mps)
+    # A car 8 m behind in that lane: dropping back would run into it.
+    nb = lane_neighbours(scene([(0, 1.0, 21.0), (0, -13.0, 21.0)]), FIELD)
+    assert seek_speed(nb, 0, 22.0, params) == np.inf
+    # Front gap already long enough: nothing to seek.
+    nb = lane_neighbours(scene([(0, 60.0, 21.0)]), FIELD)
+    assert seek_speed(nb, 0, 22.0, params) == np.inf
+
+
+def test_committed_change_does_not_ask_for_the_front_time_gap():
+    params = ControllerParams()
+    nb = lane_neighbours(scene([(0, 17.0, 25.0)]), FIELD)  # 12 m bumper gap, same speed
+    assert not is_safe(nb, 25.0, params)[0]  # 4 m + 0.8 s x 25 m/s = 24 m asked for
+    assert is_safe(nb, 25.0, params, committed=True)[0]
+
+
+def test_emergency_takes_a_neighbour_lane_that_a_normal_change_refuses():
+    # A car crawling 35 m ahead (bumper gap), both neighbours: a car 12 m ahead at our speed.
+    cars = [(1, 40.0, 2.0), (0, 17.0, 25.0), (2, 17.0, 25.0)]
+    potential = np.zeros(3)
+    selector = LaneSelector(ControllerParams(), FIELD)
+    assert selector.update(scene(cars), potential, t=0.0).target == 1  # normal: not safe
+    selector.reset()
+    choice = selector.update(scene(cars), potential, t=0.0, emergency=True)
+    assert choice.target in (0, 2)
+    # Not when the neighbour is occupied beside the ego.
+    blocked = [(1, 40.0, 2.0), (0, 0.0, 25.0), (2, 2.0, 25.0)]
+    selector.reset()
+    assert selector.update(scene(blocked), potential, t=0.0, emergency=True).target == 1
+    # And never with emergency changes switched off.
+    off = Params().with_overrides({"controller.emergency_lane_change": False}).controller
+    assert LaneSelector(off, FIELD).update(scene(cars), potential, 0.0, emergency=True).target == 1
+
+
+def test_gap_seeking_caps_speed_behind_a_car_beside_when_a_free_lane_lies_beyond():
+    params = Params().with_overrides({"controller.gap_seek": True}).controller
+    # Ego in lane 2 behind a 20 m/s leader; lane 1 has a car beside it; lane 0 is free.
+    cars = [(2, 15.0, 20.0), (1, 1.0, 20.5)]
+    selector = LaneSelector(params, FIELD)
+    choice = selector.update(scene(cars, ego_lane=2, ego_speed=20.0), np.zeros(3), t=0.0)
+    assert choice.target == 2
+    assert choice.speed_cap_mps == pytest.approx(20.5 - params.seek_dv_mps)
+    # Default (gap_seek off): no cap.
+    choice = LaneSelector(ControllerParams(), FIELD).update(
+        scene(cars, ego_lane=2, ego_speed=20.0), np.zeros(3), t=0.0)
+    assert choice == (2, np.inf)
