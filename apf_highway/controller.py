@@ -104,19 +104,20 @@ class APFController:
         r = points[:, None, :] - scene.obs_sd[None, :, :]
         eta, grad = fields.obstacle_eta(r, geo, scene.ego_v[0], fp)
         lane_potential = fields.repulsive_potential(eta[1:], fp.k_rep).sum(axis=-1)
-        d_here = scene.lane_d[scene.current]
-        cannot_stop = self._braking_need(scene, r[0], d_here) < -self.params.controller.b_max_mps2
-        target, speed_cap = self.selector.update(scene, lane_potential, self.t,
-                                                 emergency=cannot_stop)
+        need_here = self._braking_need(scene, r[0], scene.lane_d[scene.current])
+        target, speed_cap = self.selector.update(
+            scene, lane_potential, self.t, emergency=need_here < -self.params.controller.b_max_mps2)
         force = fields.repulsive_force(eta[0], grad[0], fp.k_rep)
-        accel = self._longitudinal(scene, r[0], eta[0], scene.lane_d[target], speed_cap)
+        accel = self._longitudinal(scene, r[0], eta[0], scene.lane_d[target], speed_cap,
+                                   need_here if target == scene.current else None)
         steering = self._steering(scene, force[:, 1].sum(), scene.lane_d[target])
         return Decision(scene, geo, eta[0], force.sum(axis=0), accel, steering, target)
 
     def _longitudinal(self, scene: Scene, r: np.ndarray, eta: np.ndarray, d_target: float,
-                      speed_cap_mps: float = np.inf) -> float:
+                      speed_cap_mps: float = np.inf, needed: float | None = None) -> float:
         """Acceleration [m/s^2]: goal term (towards the desired speed, or the gap-seeking speed
-        cap) + in-path repulsion, capped by braking authority; never below a standstill."""
+        cap) + in-path repulsion, capped by braking authority; never below a standstill.
+        needed: the braking need for `d_target` when already known."""
         cp = self.params.controller
         v_s = scene.ego_v[0]
         in_path = self._in_path(scene, r, d_target)
@@ -124,7 +125,8 @@ class APFController:
         v_des = min(cp.v_des_mps, scene.speed_limit_mps, speed_cap_mps)
         accel = desired_speed(v_s, v_des, self.params.road) + push.sum()
         accel = _clamp(float(accel), -cp.b_max_mps2, cp.a_max_mps2)
-        needed = self._braking_need(scene, r, d_target, in_path)
+        if needed is None:
+            needed = self._braking_need(scene, r, d_target, in_path)
         if needed < -cp.brake_engage_mps2:
             accel = min(accel, needed)
         accel = max(accel, -cp.b_max_mps2)
