@@ -13,7 +13,7 @@ lane is better by `lane_gain_mps` and safe ahead and behind, and aborts a change
 Emergency (on by default): when braking at the limit cannot stop the ego short of the car ahead,
 the neighbour lane with the most room that is safe for a change under way is taken at once.
 
-Gap seeking (off by default: on the tuning seeds it bought 0.07 m/s for 50 % more jerk, see the
+Gap seeking (off by default: on the tuning seeds it bought 0.13 m/s for 58 % more jerk, see the
 README): a neighbour lane also counts as the route to the lanes beyond it (their free speed less
 `lane_gain_mps` per extra lane), and when the better neighbour lane is unsafe only because its car
 beside or just ahead of the ego leaves too short a front gap (and the lane is clear far enough
