@@ -151,7 +151,6 @@ class LaneSelector:
             self.origin = _same_lane_id(self.origin, scene.lanes, None)
         target_pos = scene.lanes.index(self.target)
         nb = lane_neighbours(scene, self.field)
-        safe = is_safe(nb, scene.ego_v[0], self.params)
         if self.target != current:
             still_safe = is_safe(nb, scene.ego_v[0], self.params, committed=True)[target_pos]
             if not still_safe and self.origin in scene.lanes:
@@ -168,6 +167,7 @@ class LaneSelector:
         if not self.params.lane_change or cooling_down:
             return LaneChoice(target_pos)
         p = self.params
+        safe = is_safe(nb, scene.ego_v[0], p)
         value = free_speed(nb, p.v_des_mps, p)
         if p.gap_seek:
             value = route_value(value, target_pos, p.lane_gain_mps)
