@@ -15,36 +15,80 @@ Every shape runs through the same code; only `shape` changes the obstacle field.
    the reference inside the lane by at most `road.max_in_lane_offset_m` (leaving a lane is a lane
    decision, never a push), + road-edge barrier -> lateral speed -> heading reference ->
    steering through the kinematic bicycle model, with steering and steering-rate limits.
+
+Steps 2-5 run as one compiled (numba) function, `control_step`, built from the compiled pieces
+of `fields`, `lane_selection` and `road_terms`; on straight roads step 1 joins it
+(`straight_step`), so a policy step is one call into compiled code. (Written with numpy calls, the
+same maths cost ~400 us a step in an episode, numpy's per-call overhead far above the work.)
+`APFController` is the Python face: episode state, the road network, the action layout, and the
+step's `Decision` for videos.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass
+from collections.abc import Callable
 
 import numpy as np
+from numba import njit
 
 from apf_highway import fields
+from apf_highway.fields import obstacle_terms
 from apf_highway.lane_frame import wrap_to_pi
-from apf_highway.lane_selection import LaneSelector
-from apf_highway.params import Params
+from apf_highway.lane_selection import LaneSelector, neighbours, select_lane
+from apf_highway.params import ControllerValues, FieldParams, FieldValues, Params, RoadValues
 from apf_highway.road_terms import desired_speed, edge_barrier, lane_attraction
-from apf_highway.scene import FEATURES, LaneTracker, ObservationError, Scene, build_scene
+from apf_highway.scene import (
+    FEATURES,
+    VEHICLE_LENGTH_M,
+    LaneTracker,
+    ObservationError,
+    Scene,
+    build_scene,
+    perceive_straight,
+    straight_scene,
+)
 
-MAX_HEADING_OFFSET_RAD = np.pi / 4
+MAX_HEADING_OFFSET_RAD = math.pi / 4
 
 
-@dataclass(frozen=True)
 class Decision:
-    """What the controller computed at one step (for videos and debugging)."""
+    """What the controller computed at one step, for videos and debugging: the commands, and on
+    demand the scene and each obstacle's field (rebuilt from the observation when first asked
+    for; the policy step itself does not build them on straight roads)."""
 
-    scene: Scene
-    geometry: fields.Geometry
-    eta: np.ndarray
-    force_sd: np.ndarray
-    accel_mps2: float
-    steering_rad: float
-    target_lane: int
+    def __init__(self, accel_mps2: float, steering_rad: float, target_lane: int, shape: str,
+                 field: FieldParams, scene: Scene | Callable[[], Scene]) -> None:
+        self.accel_mps2, self.steering_rad, self.target_lane = accel_mps2, steering_rad, target_lane
+        self.shape, self.field = shape, field
+        self._scene = scene
+
+    @functools.cached_property
+    def scene(self) -> Scene:
+        """The ego and its neighbours in the ego lane's frame."""
+        return self._scene if isinstance(self._scene, Scene) else self._scene()
+
+    @functools.cached_property
+    def _field_terms(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        sc = self.scene
+        return obstacle_terms(fields.SHAPE_CODES[self.shape], sc.ego_sd[0], sc.ego_sd[1],
+                              sc.lane_d, sc.ego_v, sc.obs_sd, sc.obs_v, self.field.values)
+
+    @property
+    def eta(self) -> np.ndarray:
+        """(n,) each obstacle's field value at the ego."""
+        return self._field_terms[0]
+
+    @property
+    def force_sd(self) -> np.ndarray:
+        """(2,) total obstacle force at the ego, lane frame (s, d)."""
+        return self._field_terms[1]
+
+    @functools.cached_property
+    def geometry(self) -> fields.Geometry:
+        """The obstacles' field geometry."""
+        return fields.geometry(self.shape, self.scene.obs_v, self.scene.ego_v, self.field)
 
 
 class APFController:
@@ -58,6 +102,11 @@ class APFController:
             raise ValueError(f"unknown shape {shape!r}; valid: {', '.join(fields.SHAPES)}")
         self.shape = shape
         self.params = params or Params()
+        self._shape_code = fields.SHAPE_CODES[shape]
+        # Plain tuples cross into compiled code ~5x faster than named ones (numba's dispatcher).
+        self._values = tuple(tuple(getattr(self.params, section).values)
+                             for section in ("field", "road", "controller"))
+        self._tau_pursuit_s = self.params.controller.tau_pursuit_s
         self.selector = LaneSelector(self.params.controller, self.params.field)
         self.last: Decision | None = None
 
@@ -81,102 +130,46 @@ class APFController:
         self.last = None
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """One policy step: observation -> normalised action in [-1, 1]."""
-        scene = build_scene(obs, self.tracker)
-        decision = self.decide(scene)
+        """One policy step: observation -> normalised action in [-1, 1].
+
+        On a straight road the ego was already on, the whole step is one compiled call
+        (`straight_step`); otherwise the scene is built in Python and `decide` runs.
+        """
+        obs = np.asarray(obs, dtype=np.float64)
+        decision = None
+        road = self.tracker.road_now
+        if road is not None and road.straight is not None and obs.ndim == 2 and (
+                obs.shape[1] == len(FEATURES)):
+            lane, accel, steering, target = straight_step(
+                obs, *road.straight, VEHICLE_LENGTH_M, self._shape_code, self.t, self.dt,
+                self.steering, self.vehicle_length, self.selector.state, *self._values)
+            if lane >= 0:
+                self.tracker.stay_on(lane)
+                decision = Decision(accel, steering, target, self.shape, self.params.field,
+                                    functools.partial(straight_scene, obs, road, lane))
+        if decision is None:  # a new road, a curved one, or an observation to check
+            decision = self.decide(build_scene(obs, self.tracker))
         self.last = decision
         self.steering = decision.steering_rad
         self.t += self.dt
-        out = []
-        if self.longitudinal:
-            out.append(_normalise(decision.accel_mps2, self.accel_range))
+        if self.longitudinal and self.lateral:
+            return np.array((_normalise(decision.accel_mps2, self.accel_range),
+                             _normalise(decision.steering_rad, self.steer_range)),
+                            dtype=np.float32)
         if self.lateral:
-            out.append(_normalise(decision.steering_rad, self.steer_range))
-        return np.array(out, dtype=np.float32)
+            return np.array((_normalise(decision.steering_rad, self.steer_range),),
+                            dtype=np.float32)
+        return np.array((_normalise(decision.accel_mps2, self.accel_range),), dtype=np.float32)
 
     def decide(self, scene: Scene) -> Decision:
-        """Forces and commands for one scene (pure given the selector's lane state)."""
-        fp = self.params.field
-        geo = fields.geometry(self.shape, scene.obs_v, scene.ego_v, fp)
-        s_ego, d_ego = scene.ego_sd
-        points = np.column_stack([np.full(len(scene.lane_d) + 1, s_ego),
-                                  np.concatenate([[d_ego], scene.lane_d])])
-        r = points[:, None, :] - scene.obs_sd[None, :, :]
-        eta, grad = fields.obstacle_eta(r, geo, scene.ego_v[0], fp)
-        lane_potential = fields.repulsive_potential(eta[1:], fp.k_rep).sum(axis=-1)
-        need_here = self._braking_need(scene, r[0], scene.lane_d[scene.current])
-        target, speed_cap = self.selector.update(
-            scene, lane_potential, self.t, emergency=need_here < -self.params.controller.b_max_mps2)
-        force = fields.repulsive_force(eta[0], grad[0], fp.k_rep)
-        accel = self._longitudinal(scene, r[0], eta[0], scene.lane_d[target], speed_cap,
-                                   need_here if target == scene.current else None)
-        steering = self._steering(scene, force[:, 1].sum(), scene.lane_d[target])
-        return Decision(scene, geo, eta[0], force.sum(axis=0), accel, steering, target)
-
-    def _longitudinal(self, scene: Scene, r: np.ndarray, eta: np.ndarray, d_target: float,
-                      speed_cap_mps: float = np.inf, needed: float | None = None) -> float:
-        """Acceleration [m/s^2]: goal term (towards the desired speed, or the gap-seeking speed
-        cap) + in-path repulsion, capped by braking authority; never below a standstill.
-        needed: the braking need for `d_target` when already known."""
-        cp = self.params.controller
-        v_s = scene.ego_v[0]
-        in_path = self._in_path(scene, r, d_target)
-        push = cp.k_long * fields.repulsion_intensity(eta) * np.sign(r[:, 0]) * in_path
-        v_des = min(cp.v_des_mps, scene.speed_limit_mps, speed_cap_mps)
-        accel = desired_speed(v_s, v_des, self.params.road) + push.sum()
-        accel = _clamp(float(accel), -cp.b_max_mps2, cp.a_max_mps2)
-        if needed is None:
-            needed = self._braking_need(scene, r, d_target, in_path)
-        if needed < -cp.brake_engage_mps2:
-            accel = min(accel, needed)
-        accel = max(accel, -cp.b_max_mps2)
-        # Never reverse: brake at most to a standstill within one policy step (highway-env's
-        # cars keep integrating a negative speed, and a reversing ego with steering turns across
-        # the road).
-        return float(max(accel, min(-v_s / self.dt, cp.a_max_mps2)))
-
-    def _in_path(self, scene: Scene, r: np.ndarray, d_target: float) -> np.ndarray:
-        """Weight in [0, 1] of each obstacle being in the ego's path: 1 up to `corridor_margin_m`
-        of lateral gap (here or at the target lane centre), 0 from 0.5 m more."""
-        fp, cp = self.params.field, self.params.controller
-        gap_here = np.abs(r[:, 1]) - fp.width_m
-        gap_target = np.abs(scene.obs_sd[:, 1] - d_target) - fp.width_m
-        lateral_gap = np.maximum(np.minimum(gap_here, gap_target), 0.0)
-        return np.clip(1.0 - (lateral_gap - cp.corridor_margin_m) / 0.5, 0.0, 1.0)
-
-    def _braking_need(self, scene: Scene, r: np.ndarray, d_target: float,
-                      in_path: np.ndarray | None = None) -> float:
-        """Deceleration [m/s^2, <= 0] that stops the ego `brake_gap_min_m` short of every car
-        ahead in its path it is closing on, -c^2 / (2 gap); 0 when there is none."""
-        fp, cp = self.params.field, self.params.controller
-        if in_path is None:
-            in_path = self._in_path(scene, r, d_target)
-        ahead = (r[:, 0] < 0) & (in_path > 0)
-        if not ahead.any():
-            return 0.0
-        gap = -r[ahead, 0] - fp.length_m
-        closing = scene.ego_v[0] - scene.obs_v[ahead, 0]
-        room = np.maximum(gap - cp.brake_gap_min_m, 0.1)
-        return min(float(np.where(closing > 0, -closing**2 / (2 * room), 0.0).min()), 0.0)
-
-    def _steering(self, scene: Scene, obstacle_force_d: float, d_target: float) -> float:
-        """Steering angle [rad] from the lateral terms, via heading and the bicycle model."""
-        rp, cp = self.params.road, self.params.controller
-        d_ego = scene.ego_sd[1]
-        max_push = rp.k_lane * rp.max_in_lane_offset_m
-        v_lat = (lane_attraction(d_ego, d_target, rp)
-                 + _clamp(float(obstacle_force_d), -max_push, max_push)
-                 + edge_barrier(d_ego, *scene.road_edges, self.params.field.width_m / 2, rp))
-        speed = max(scene.speed, 1.0)
-        s_ahead = scene.ego_sd[0] + speed * cp.tau_pursuit_s
-        heading_ref = scene.lane.heading_at(s_ahead) + _clamp(
-            math.asin(_clamp(v_lat / speed, -1.0, 1.0)), -MAX_HEADING_OFFSET_RAD,
-            MAX_HEADING_OFFSET_RAD)
-        heading_rate = cp.kp_heading * wrap_to_pi(heading_ref - scene.heading)
-        slip = math.asin(_clamp(self.vehicle_length / 2 / speed * heading_rate, -1.0, 1.0))
-        steering = _clamp(math.atan(2 * math.tan(slip)), -cp.steer_max_rad, cp.steer_max_rad)
-        max_step = cp.steer_rate_radps * self.dt
-        return _clamp(steering, self.steering - max_step, self.steering + max_step)
+        """Commands for one scene (pure given the selector's lane state)."""
+        s_ahead = scene.ego_sd[0] + max(scene.speed, 1.0) * self._tau_pursuit_s
+        accel, steering, target = control_step(
+            self._shape_code, scene.ego_sd, scene.ego_v, scene.obs_sd, scene.obs_v,
+            scene.lane_d, scene.current, scene.lane_width_m, scene.speed_limit_mps,
+            scene.heading, scene.lane.heading_at(s_ahead), scene.speed, self.t, self.dt,
+            self.steering, self.vehicle_length, self.selector.state, *self._values)
+        return Decision(accel, steering, target, self.shape, self.params.field, scene)
 
 
 def check_observation_config(config: dict) -> None:
@@ -194,6 +187,122 @@ def check_observation_config(config: dict) -> None:
             "loses the ego's position; use apf_highway.highway.make_env")
 
 
+@njit(cache=True)
+def control_step(shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, current, lane_width, speed_limit,
+                 heading, lane_heading_ahead, speed, t, dt, steering_prev, vehicle_length,
+                 selector_state, field, road, controller):
+    """One step of the controller for a lane-frame scene (see `Scene`); compiled.
+
+    lane_heading_ahead: the ego lane's heading [rad] `tau_pursuit_s` ahead; t: time [s]; dt: policy
+    period [s]; steering_prev: last steering command [rad]; selector_state: the lane selector's
+    state (`lane_selection.initial_state`, updated in place); fp, rp, cp: the field, road and
+    controller `Params` sections' `.values`.
+    Returns acceleration [m/s^2], steering [rad] and the target lane (position in the road's
+    lanes).
+    """
+    fp, rp, cp = FieldValues(*field), RoadValues(*road), ControllerValues(*controller)
+    eta, force, lane_potential = obstacle_terms(shape, ego_sd[0], ego_sd[1], lane_d, ego_v,
+                                                obs_sd, obs_v, fp)
+    push, need = path_terms(ego_sd, ego_v[0], obs_sd, obs_v, eta, lane_d[current], fp, cp)
+    nb = neighbours(ego_sd[0], lane_d, obs_sd, obs_v, (lane_width + fp.width_m) / 2, fp.length_m)
+    target, speed_cap = select_lane(selector_state, current, nb, ego_v[0], lane_potential, t,
+                                    need < -cp.b_max_mps2, cp)
+    if target != current:
+        push, need = path_terms(ego_sd, ego_v[0], obs_sd, obs_v, eta, lane_d[target], fp, cp)
+    v_des = min(cp.v_des_mps, speed_limit, speed_cap)
+    accel = longitudinal(ego_v[0], v_des, push, need, dt, rp, cp)
+    d_min, d_max = lane_d.min() - lane_width / 2, lane_d.max() + lane_width / 2
+    steer = steering_command(ego_sd[1], lane_d[target], force[1], d_min, d_max, speed, heading,
+                             lane_heading_ahead, steering_prev, dt, vehicle_length, fp, rp, cp)
+    return accel, steer, target
+
+
+@njit(cache=True)
+def straight_step(obs, starts, directions, laterals, lengths, widths, speed_limits,
+                  lane_end_tolerance, shape, t, dt, steering_prev, vehicle_length, selector_state,
+                  field, road, controller):
+    """The whole policy step on a road of straight lanes (`scene.Road.straight`), compiled:
+    `scene.perceive_straight` then `control_step`. Returns (lane, acceleration [m/s^2], steering
+    [rad], target lane); lane -1 when the ego is no longer on this road lengthwise, -2 when the
+    ego row of `obs` is absent or not finite (the caller then takes the checked Python path)."""
+    if not (obs[0, 0] >= 0.5 and np.isfinite(obs[0]).all()):
+        return -2, 0.0, 0.0, -1
+    lane, lane_d, ego_sd, ego_v, obs_sd, obs_v, _, heading, speed = perceive_straight(
+        obs, starts, directions, laterals, lengths, lane_end_tolerance, -1)
+    if lane < 0:
+        return -1, 0.0, 0.0, -1
+    lane_heading = math.atan2(directions[lane, 1], directions[lane, 0])
+    accel, steer, target = control_step(
+        shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, lane, widths[lane], speed_limits[lane],
+        heading, lane_heading, speed, t, dt, steering_prev, vehicle_length, selector_state,
+        field, road, controller)
+    return lane, accel, steer, target
+
+
+@njit(cache=True)
+def path_terms(ego_sd, v_s, obs_sd, obs_v, eta, d_target, fp, cp):
+    """What the cars in the ego's path ask of its speed, towards lane offset d_target [m].
+
+    A car's in-path weight is 1 up to `corridor_margin_m` of lateral gap (from the ego, or from
+    the target lane's centre), 0 from 0.5 m more. Returns (push, need): push = sum of in-path
+    weight x sign(r_s) x phi(eta) (k_long push is the obstacle braking [m/s^2]); need = the
+    deceleration [m/s^2, <= 0] that stops the ego `brake_gap_min_m` short of every in-path car
+    ahead it closes on, -c^2 / (2 gap) for closing speed c; 0 when there is none.
+    """
+    push = need = 0.0
+    for i in range(obs_sd.shape[0]):
+        rs = ego_sd[0] - obs_sd[i, 0]
+        gap_here = abs(ego_sd[1] - obs_sd[i, 1]) - fp.width_m
+        gap_target = abs(obs_sd[i, 1] - d_target) - fp.width_m
+        lateral_gap = max(min(gap_here, gap_target), 0.0)
+        weight = min(max(1.0 - (lateral_gap - cp.corridor_margin_m) / 0.5, 0.0), 1.0)
+        e = eta[i]
+        if e < 1.0 and rs != 0.0:
+            push += 2.0 * (1.0 / e - 1.0) / (e * e) * math.copysign(weight, rs)
+        closing = v_s - obs_v[i, 0]
+        if rs < 0 and weight > 0 and closing > 0:
+            room = max(-rs - fp.length_m - cp.brake_gap_min_m, 0.1)
+            need = min(need, -closing * closing / (2 * room))
+    return push, need
+
+
+@njit(cache=True)
+def longitudinal(v_s, v_des, push, need, dt, rp, cp):
+    """Acceleration [m/s^2]: goal term towards v_des [m/s] + k_long x the in-path repulsion
+    `push`, capped by braking authority (once the braking need `need` [m/s^2] exceeds
+    `brake_engage_mps2`, brake at least that hard); never below a standstill."""
+    accel = desired_speed(v_s, v_des, rp) + cp.k_long * push
+    accel = min(max(accel, -cp.b_max_mps2), cp.a_max_mps2)
+    if need < -cp.brake_engage_mps2:
+        accel = min(accel, need)
+    accel = max(accel, -cp.b_max_mps2)
+    # Never reverse: brake at most to a standstill within one policy step dt [s] (highway-env's
+    # cars keep integrating a negative speed, and a reversing ego with steering turns across the
+    # road).
+    return max(accel, min(-v_s / dt, cp.a_max_mps2))
+
+
+@njit(cache=True)
+def steering_command(d_ego, d_target, force_d, d_min, d_max, speed, heading, lane_heading_ahead,
+                     steering_prev, dt, vehicle_length, fp, rp, cp):
+    """Steering angle [rad] from the lateral terms (lane attraction towards d_target, the
+    obstacles' lateral force, capped at `max_in_lane_offset_m` of shift, and the road-edge
+    barrier between d_min and d_max [m]) -> lateral speed -> heading reference -> the kinematic
+    bicycle model, with steering and steering-rate limits."""
+    max_push = rp.k_lane * rp.max_in_lane_offset_m
+    v_lat = (lane_attraction(d_ego, d_target, rp) + min(max(force_d, -max_push), max_push)
+             + edge_barrier(d_ego, d_min, d_max, fp.width_m / 2, rp))
+    speed = max(speed, 1.0)
+    offset = math.asin(min(max(v_lat / speed, -1.0), 1.0))
+    heading_ref = lane_heading_ahead + min(max(offset, -MAX_HEADING_OFFSET_RAD),
+                                           MAX_HEADING_OFFSET_RAD)
+    heading_rate = cp.kp_heading * wrap_to_pi(heading_ref - heading)
+    slip = math.asin(min(max(vehicle_length / 2 / speed * heading_rate, -1.0), 1.0))
+    steering = min(max(math.atan(2 * math.tan(slip)), -cp.steer_max_rad), cp.steer_max_rad)
+    max_step = cp.steer_rate_radps * dt
+    return min(max(steering, steering_prev - max_step), steering_prev + max_step)
+
+
 def _normalise(value: float, value_range: tuple[float, float]) -> float:
     """Map a physical command to highway-env's [-1, 1] action scale (inverse of utils.lmap)."""
     lo, hi = value_range
@@ -201,5 +310,5 @@ def _normalise(value: float, value_range: tuple[float, float]) -> float:
 
 
 def _clamp(value: float, lo: float, hi: float) -> float:
-    """Scalar clip (np.clip costs microseconds on scalars, and this runs every step)."""
+    """Scalar clip (np.clip costs microseconds on scalars)."""
     return lo if value < lo else hi if value > hi else value

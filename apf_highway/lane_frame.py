@@ -6,7 +6,10 @@ lanes take a vectorised fast path. No highway_env import: lanes are duck-typed.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 
 def to_lane_frame(lane, positions: np.ndarray, velocities: np.ndarray
@@ -28,6 +31,7 @@ def to_lane_frame(lane, positions: np.ndarray, velocities: np.ndarray
     return sd, np.stack([vs, vd], axis=1)
 
 
+@njit(cache=True)
 def wrap_to_pi(angle: float) -> float:
-    """Angle wrapped to [-pi, pi) [rad]."""
-    return (angle + np.pi) % (2 * np.pi) - np.pi
+    """Angle wrapped to [-pi, pi) [rad] (compiled: the controller's step calls it)."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi

@@ -19,101 +19,31 @@ README): a neighbour lane also counts as the route to the lanes beyond it (their
 beside or just ahead of the ego leaves too short a front gap (and the lane is clear far enough
 behind), the ego's speed is capped at that car's speed less `seek_dv_mps`, so it drops back into
 the gap behind it instead of riding alongside.
+
+The functions are compiled (numba): the controller runs them inside its compiled step. `cp` is
+`ControllerParams.values`; lanes are positions in the ego road's lanes (`Scene.lanes`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from apf_highway.params import ControllerParams, FieldParams
 from apf_highway.scene import Scene
 
 
-@dataclass(frozen=True)
-class Neighbours:
+class Neighbours(NamedTuple):
     """Closest cars ahead and behind in each candidate lane, arrays of shape (k,): bumper gaps
-    [m] (inf when there is none) and speeds along s [m/s]."""
+    [m] (inf when there is none) and speeds along s [m/s] (inf ahead, 0 behind when none)."""
 
     gap_front: np.ndarray
     v_front: np.ndarray
     gap_rear: np.ndarray
     v_rear: np.ndarray
-
-
-def lane_neighbours(scene: Scene, field: FieldParams) -> Neighbours:
-    """Leader and follower in every lane of `scene.lane_d` (a car counts for every lane its
-    footprint overlaps, so a car straddling two lanes blocks both)."""
-    ds = scene.obs_sd[:, 0] - scene.ego_sd[0]
-    half = (scene.lane_width_m + field.width_m) / 2
-    overlap = np.abs(scene.obs_sd[None, :, 1] - scene.lane_d[:, None]) < half
-    k = len(scene.lane_d)
-    if ds.size == 0:
-        inf = np.full(k, np.inf)
-        return Neighbours(inf, inf, inf, np.zeros(k))
-    rows = np.arange(k)
-    ahead = np.where(overlap & (ds >= 0), ds, np.inf)
-    behind = np.where(overlap & (ds < 0), -ds, np.inf)
-    i_f, i_r = ahead.argmin(axis=1), behind.argmin(axis=1)
-    dist_f, dist_r = ahead[rows, i_f], behind[rows, i_r]
-    v = scene.obs_v[:, 0]
-    return Neighbours(gap_front=dist_f - field.length_m,
-                      v_front=np.where(np.isfinite(dist_f), v[i_f], np.inf),
-                      gap_rear=dist_r - field.length_m,
-                      v_rear=np.where(np.isfinite(dist_r), v[i_r], 0.0))
-
-
-def free_speed(nb: Neighbours, v_des: float, params: ControllerParams) -> np.ndarray:
-    """Speed each lane allows [m/s]: v_des, or the leader's speed plus what the free gap buys
-    (gap beyond `safe_gap_min_m`, spread over 4 s), when the leader is within `lookahead_m`."""
-    limited = nb.v_front + np.maximum(nb.gap_front - params.safe_gap_min_m, 0.0) / 4.0
-    return np.where(nb.gap_front > params.lookahead_m, v_des, np.minimum(v_des, limited))
-
-
-def route_value(free: np.ndarray, current: int, penalty_mps: float) -> np.ndarray:
-    """Value of each lane as a route away from `current` [m/s]: the best free speed of that lane or
-    of a lane beyond it on the same side, less `penalty_mps` per extra lane to cross."""
-    value = np.array(free, dtype=float)
-    for k in range(1, current):  # left of the ego: lane k - 1 lies beyond lane k
-        value[k] = max(value[k], value[k - 1] - penalty_mps)
-    for k in range(len(value) - 2, current, -1):  # right of the ego: lane k + 1 lies beyond
-        value[k] = max(value[k], value[k + 1] - penalty_mps)
-    return value
-
-
-def seek_speed(nb: Neighbours, k: int, v_ego: float, params: ControllerParams) -> float:
-    """Speed cap [m/s] that opens a gap behind lane k's leader, or inf when dropping back would
-    not make lane k safe (its front gap is fine, or it lacks room behind for the drop)."""
-    needed_front = params.safe_gap_min_m + params.safe_gap_front_s * v_ego
-    shortfall = needed_front - nb.gap_front[k]
-    if not np.isfinite(nb.gap_front[k]) or shortfall <= 0:
-        return np.inf
-    needed_rear = params.safe_gap_min_m + params.safe_gap_rear_s * nb.v_rear[k]
-    if nb.gap_rear[k] - shortfall < needed_rear:
-        return np.inf
-    return max(float(nb.v_front[k]) - params.seek_dv_mps, 0.0)
-
-
-def is_safe(nb: Neighbours, v_ego: float, params: ControllerParams, committed: bool = False
-            ) -> np.ndarray:
-    """Safe to be in each lane now: gaps above a time gap, and the closing speeds can be absorbed
-    (the ego brakes at most b_safe behind the new leader, the new follower likewise).
-
-    committed: for a change under way, the front time gap is not asked for (the ego's own braking
-    for its new leader restores it; asking for it would abort every change that accelerates)."""
-    g0 = params.safe_gap_min_m
-    front_ok = nb.gap_front >= g0 + (0.0 if committed else params.safe_gap_front_s * v_ego)
-    rear_ok = nb.gap_rear >= g0 + params.safe_gap_rear_s * nb.v_rear
-    # Closing speeds towards the new leader and of the new follower; 0 where there is no car.
-    closing_f = np.where(np.isfinite(nb.gap_front), v_ego - nb.v_front, 0.0)
-    closing_r = np.where(np.isfinite(nb.gap_rear), nb.v_rear - v_ego, 0.0)
-    room_f = np.maximum(np.where(np.isfinite(nb.gap_front), nb.gap_front, 1e9) - g0, 0.1)
-    room_r = np.maximum(np.where(np.isfinite(nb.gap_rear), nb.gap_rear, 1e9) - g0, 0.1)
-    absorb_f = (closing_f <= 0) | (closing_f**2 / (2 * room_f) <= params.b_safe_mps2)
-    absorb_r = (closing_r <= 0) | (closing_r**2 / (2 * room_r) <= params.b_safe_mps2)
-    return front_ok & rear_ok & absorb_f & absorb_r
 
 
 class LaneChoice(NamedTuple):
@@ -124,8 +54,184 @@ class LaneChoice(NamedTuple):
     speed_cap_mps: float = np.inf
 
 
+@njit(cache=True)
+def neighbours(s_ego, lane_d, obs_sd, obs_v, half_overlap, length):
+    """Leader and follower in each lane centred at lane_d (k,) [m]: a car counts for every lane
+    whose centre is within `half_overlap` [m] of its own (so a car straddling two lanes blocks
+    both); gaps are bumper gaps (centre distance less `length` [m])."""
+    k = lane_d.shape[0]
+    gap_front, v_front = np.full(k, np.inf), np.full(k, np.inf)
+    gap_rear, v_rear = np.full(k, np.inf), np.zeros(k)
+    for j in range(k):
+        best_front = best_rear = np.inf
+        for i in range(obs_sd.shape[0]):
+            if abs(obs_sd[i, 1] - lane_d[j]) >= half_overlap:
+                continue
+            ds = obs_sd[i, 0] - s_ego
+            if 0 <= ds < best_front:
+                best_front, v_front[j] = ds, obs_v[i, 0]
+            elif ds < 0 and -ds < best_rear:
+                best_rear, v_rear[j] = -ds, obs_v[i, 0]
+        gap_front[j], gap_rear[j] = best_front - length, best_rear - length
+    return Neighbours(gap_front, v_front, gap_rear, v_rear)
+
+
+def lane_neighbours(scene: Scene, field: FieldParams) -> Neighbours:
+    """`neighbours` of every lane of a scene."""
+    half = (scene.lane_width_m + field.width_m) / 2
+    return neighbours(scene.ego_sd[0], scene.lane_d, scene.obs_sd, scene.obs_v, half,
+                      field.length_m)
+
+
+@njit(cache=True)
+def free_speed(nb, v_des, cp):
+    """Speed each lane allows [m/s]: v_des, or the leader's speed plus what the free gap buys
+    (gap beyond `safe_gap_min_m`, spread over 4 s), when the leader is within `lookahead_m`."""
+    out = np.empty(nb.gap_front.shape[0])
+    for j in range(out.shape[0]):
+        limited = nb.v_front[j] + max(nb.gap_front[j] - cp.safe_gap_min_m, 0.0) / 4.0
+        out[j] = v_des if nb.gap_front[j] > cp.lookahead_m else min(v_des, limited)
+    return out
+
+
+@njit(cache=True)
+def route_value(free, current, penalty_mps):
+    """Value of each lane as a route away from `current` [m/s]: the best free speed of that lane or
+    of a lane beyond it on the same side, less `penalty_mps` per extra lane to cross."""
+    value = free.copy()
+    for k in range(1, current):  # left of the ego: lane k - 1 lies beyond lane k
+        value[k] = max(value[k], value[k - 1] - penalty_mps)
+    for k in range(len(value) - 2, current, -1):  # right of the ego: lane k + 1 lies beyond
+        value[k] = max(value[k], value[k + 1] - penalty_mps)
+    return value
+
+
+@njit(cache=True)
+def seek_speed(nb, k, v_ego, cp):
+    """Speed cap [m/s] that opens a gap behind lane k's leader, or inf when dropping back would
+    not make lane k safe (its front gap is fine, or it lacks room behind for the drop)."""
+    shortfall = cp.safe_gap_min_m + cp.safe_gap_front_s * v_ego - nb.gap_front[k]
+    if not math.isfinite(nb.gap_front[k]) or shortfall <= 0:
+        return np.inf
+    if nb.gap_rear[k] - shortfall < cp.safe_gap_min_m + cp.safe_gap_rear_s * nb.v_rear[k]:
+        return np.inf
+    return max(nb.v_front[k] - cp.seek_dv_mps, 0.0)
+
+
+@njit(cache=True)
+def is_safe(nb, v_ego, cp, committed=False):
+    """Safe to be in each lane now: gaps above a time gap, and the closing speeds can be absorbed
+    (the ego brakes at most b_safe behind the new leader, the new follower likewise).
+
+    committed: for a change under way, the front time gap is not asked for (the ego's own braking
+    for its new leader restores it; asking for it would abort every change that accelerates)."""
+    g0 = cp.safe_gap_min_m
+    safe = np.empty(nb.gap_front.shape[0], dtype=np.bool_)
+    for j in range(safe.shape[0]):
+        gap_f, gap_r = nb.gap_front[j], nb.gap_rear[j]
+        front_ok = gap_f >= g0 + (0.0 if committed else cp.safe_gap_front_s * v_ego)
+        rear_ok = gap_r >= g0 + cp.safe_gap_rear_s * nb.v_rear[j]
+        closing_f = v_ego - nb.v_front[j] if math.isfinite(gap_f) else 0.0
+        closing_r = nb.v_rear[j] - v_ego if math.isfinite(gap_r) else 0.0
+        absorb_f = closing_f <= 0 or closing_f**2 / (2 * max(gap_f - g0, 0.1)) <= cp.b_safe_mps2
+        absorb_r = closing_r <= 0 or closing_r**2 / (2 * max(gap_r - g0, 0.1)) <= cp.b_safe_mps2
+        safe[j] = front_ok and rear_ok and absorb_f and absorb_r
+    return safe
+
+
+# The selector's state between steps, a float vector (lanes as positions, -1 for none).
+TARGET, ORIGIN, LAST_CHANGE_T, SEEKING, SEEK_SINCE = range(5)
+
+
+def initial_state() -> np.ndarray:
+    """State of a selector before its first step: no target, no change yet, not seeking."""
+    return np.array([-1.0, -1.0, -np.inf, -1.0, -np.inf])
+
+
+@njit(cache=True)
+def select_lane(state, current, nb, v_ego, lane_potential, t, emergency, cp):
+    """The lane to drive in (position) and the gap-seeking speed cap [m/s]; updates `state`.
+
+    current: the ego's lane; lane_potential: (k,) U at each lane centre beside the ego; t [s];
+    emergency: braking at the limit cannot stop the ego short of the car ahead; then the neighbour
+    lane with the most room ahead among those safe for a change under way is taken at once (no
+    cooldown). A stored lane beyond this road's lanes (a new road segment) falls back to the
+    ego's lane.
+    """
+    k = nb.gap_front.shape[0]
+    target, origin = int(state[TARGET]), int(state[ORIGIN])
+    if not 0 <= target < k:  # first step, or a road with fewer lanes
+        target, origin = current, (origin if origin < k else -1)
+    if target != current:  # a change under way: keep it while safe, else abort
+        if not is_safe(nb, v_ego, cp, True)[target] and origin >= 0:
+            target, origin = origin, -1
+        state[TARGET], state[ORIGIN] = target, origin
+        return target, np.inf
+    state[TARGET], state[ORIGIN] = target, -1
+    left, right = target - 1, target + 1
+    if emergency and cp.lane_change and cp.emergency_lane_change:
+        escape = is_safe(nb, v_ego, cp, True)  # each asks less than b_safe of the brakes
+        best = -1
+        for side in (left, right):
+            if 0 <= side < k and escape[side] and (
+                    best < 0 or nb.gap_front[side] > nb.gap_front[best]):
+                best = side
+        if best >= 0:
+            return _change(state, current, best, t), np.inf
+    if not cp.lane_change or t - state[LAST_CHANGE_T] < cp.lane_change_cooldown_s:
+        return target, np.inf
+    safe = is_safe(nb, v_ego, cp, False)
+    value = free_speed(nb, cp.v_des_mps, cp)
+    if cp.gap_seek:
+        value = route_value(value, target, cp.lane_gain_mps)
+    costs = -value + cp.lane_potential_gain * np.minimum(lane_potential, 10.0)
+    seeking = int(state[SEEKING]) if state[SEEKING] < k else -1
+    order = (right, left) if right < k and (left < 0 or costs[right] < costs[left]) else (
+        left, right)
+    for side in order:
+        if 0 <= side < k and safe[side] and (
+                side == seeking or costs[side] < costs[target] - cp.lane_gain_mps):
+            return _change(state, current, side, t), np.inf
+    if not cp.gap_seek:
+        return target, np.inf
+    return current, _seek(state, current, nb, value, v_ego, seeking, t, cp)
+
+
+@njit(cache=True)
+def _change(state, current, k, t):
+    """Start a change from `current` to lane k at time t [s]; returns k."""
+    state[TARGET], state[ORIGIN], state[LAST_CHANGE_T], state[SEEKING] = k, current, t, -1
+    return k
+
+
+@njit(cache=True)
+def _seek(state, current, nb, value, v_ego, seeking, t, cp):
+    """Gap seeking, when no change is possible now: a faster route blocked beside the ego
+    (judged by speed alone: its potential is high *because* of the blocking car) -> drop back
+    into the gap behind, changing as soon as that lane is safe. Seeking starts when the ego's
+    lane is slow by its free speed, and goes on while the route beats the ego's leader's speed
+    (the gap the ego opens while dropping back raises its free speed, not its leader's), for at
+    most `seek_timeout_s`; after it ends, one step passes before a new start. Returns the
+    speed cap [m/s] (inf when not seeking)."""
+    if seeking >= 0:
+        keep = value[seeking] > min(nb.v_front[current], cp.v_des_mps) + cp.lane_gain_mps
+        if not keep or t - state[SEEK_SINCE] > cp.seek_timeout_s:
+            state[SEEKING] = -1
+            return np.inf
+    elif state[SEEKING] < 0:  # (a seek on a lane this road does not have ends here)
+        for side in (current - 1, current + 1):
+            if 0 <= side < value.shape[0] and value[side] > value[current] + cp.lane_gain_mps and (
+                    seeking < 0 or value[side] > value[seeking]):
+                seeking = side
+        if seeking >= 0:
+            state[SEEK_SINCE] = t
+    state[SEEKING] = seeking
+    return np.inf if seeking < 0 else seek_speed(nb, seeking, v_ego, cp)
+
+
 class LaneSelector:
-    """Keeps the target lane across policy steps (hysteresis, cooldown, abort)."""
+    """Keeps the target lane across policy steps (hysteresis, cooldown, abort): the state that
+    `select_lane` reads and updates."""
 
     def __init__(self, params: ControllerParams, field: FieldParams) -> None:
         self.params = params
@@ -133,85 +239,13 @@ class LaneSelector:
         self.reset()
 
     def reset(self) -> None:
-        self.target = None  # lane index tuple
-        self.origin = None
-        self.last_change_t = -np.inf
-        self.seeking = None  # lane index tuple whose gap the ego is dropping back into
-        self.seek_since = -np.inf
+        self.state = initial_state()
 
     def update(self, scene: Scene, lane_potential: np.ndarray, t: float,
                emergency: bool = False) -> LaneChoice:
-        """The lane to drive in (position in `scene.lanes`) and the gap-seeking speed cap.
-        lane_potential: (k,) U at each candidate lane centre beside the ego. emergency: braking
-        at the limit cannot stop the ego short of the car ahead; then the neighbour lane with the
-        most room ahead among those safe for a change under way is taken at once (no cooldown)."""
-        current = scene.lanes[scene.current]
-        if self.target not in scene.lanes:  # first step, or a new road segment
-            self.target = _same_lane_id(self.target, scene.lanes, current)
-            self.origin = _same_lane_id(self.origin, scene.lanes, None)
-        target_pos = scene.lanes.index(self.target)
+        """`select_lane` for a scene: the lane to drive in and the gap-seeking speed cap."""
         nb = lane_neighbours(scene, self.field)
-        if self.target != current:
-            still_safe = is_safe(nb, scene.ego_v[0], self.params, committed=True)[target_pos]
-            if not still_safe and self.origin in scene.lanes:
-                self.target, self.origin = self.origin, None  # abort back to where we came from
-            return LaneChoice(scene.lanes.index(self.target))
-        self.origin = None
-        side = [k for k in (target_pos - 1, target_pos + 1) if 0 <= k < len(scene.lanes)]
-        if emergency and self.params.lane_change and self.params.emergency_lane_change:
-            escape = is_safe(nb, scene.ego_v[0], self.params, committed=True)
-            room = [k for k in side if escape[k]]  # each asks less than b_safe of the brakes
-            if room:
-                return self._change(scene, max(room, key=lambda k: nb.gap_front[k]), t)
-        cooling_down = t - self.last_change_t < self.params.lane_change_cooldown_s
-        if not self.params.lane_change or cooling_down:
-            return LaneChoice(target_pos)
-        p = self.params
-        safe = is_safe(nb, scene.ego_v[0], p)
-        value = free_speed(nb, p.v_des_mps, p)
-        if p.gap_seek:
-            value = route_value(value, target_pos, p.lane_gain_mps)
-        costs = -value + p.lane_potential_gain * np.minimum(lane_potential, 10.0)
-        seeking = scene.lanes.index(self.seeking) if self.seeking in scene.lanes else None
-        for k in sorted(side, key=lambda k: costs[k]):
-            if safe[k] and (k == seeking or costs[k] < costs[target_pos] - p.lane_gain_mps):
-                return self._change(scene, k, t)
-        if not p.gap_seek:
-            return LaneChoice(target_pos)
-        return self._seek(scene, nb, value, side, seeking, t)
-
-    def _change(self, scene: Scene, k: int, t: float) -> LaneChoice:
-        """Start a change to lane position k."""
-        self.origin, self.target = scene.lanes[scene.current], scene.lanes[k]
-        self.last_change_t, self.seeking = t, None
-        return LaneChoice(k)
-
-    def _seek(self, scene: Scene, nb: Neighbours, value: np.ndarray, side: list,
-              seeking: int | None, t: float) -> LaneChoice:
-        """Gap seeking, when no change is possible now: a faster route blocked beside the ego
-        (judged by speed alone: its potential is high *because* of the blocking car) -> drop back
-        into the gap behind, changing as soon as that lane is safe. Seeking starts when the ego's
-        lane is slow by its free speed, and goes on while the route beats the ego's leader's speed
-        (the gap the ego opens while dropping back raises its free speed, not its leader's), for at
-        most `seek_timeout_s`; after it ends, one step passes before a new start."""
-        p, current = self.params, scene.current
-        if seeking is not None:
-            keep = value[seeking] > min(nb.v_front[current], p.v_des_mps) + p.lane_gain_mps
-            if not keep or t - self.seek_since > p.seek_timeout_s:
-                self.seeking = None
-                return LaneChoice(current)
-        elif self.seeking is None:
-            faster = [k for k in side if value[k] > value[current] + p.lane_gain_mps]
-            if faster:
-                seeking, self.seek_since = max(faster, key=lambda k: value[k]), t
-        self.seeking = None if seeking is None else scene.lanes[seeking]
-        if seeking is None:
-            return LaneChoice(current)
-        return LaneChoice(current, seek_speed(nb, seeking, scene.ego_v[0], p))
-
-
-def _same_lane_id(index, lanes: tuple, default):
-    """The lane of `lanes` with the id of `index` (the same lane on the next road segment)."""
-    if index is not None and index[2] < len(lanes):
-        return lanes[index[2]]
-    return default
+        target, cap = select_lane(self.state, scene.current, nb, float(scene.ego_v[0]),
+                                  np.asarray(lane_potential, dtype=float), float(t), emergency,
+                                  self.params.values)
+        return LaneChoice(int(target), float(cap))

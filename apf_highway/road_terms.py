@@ -1,17 +1,19 @@
-"""Road and goal terms shared by every shape (Wolf & Burdick 2008 style). Pure numpy.
+"""Road and goal terms shared by every shape (Wolf & Burdick 2008 style).
 
 Lateral terms are expressed as a lateral-speed command [m/s] (the negative gradient of a quadratic
-potential times a gain); the longitudinal goal term as an acceleration [m/s^2].
+potential times a gain); the longitudinal goal term as an acceleration [m/s^2]. The highway terms
+are compiled (numba) scalar functions, called inside the controller's compiled step; `params` is
+`RoadParams.values`.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from apf_highway.params import RoadParams
 
-
-def lane_attraction(d_m: float, d_ref_m: float, params: RoadParams) -> float:
+@njit(cache=True)
+def lane_attraction(d_m: float, d_ref_m: float, params) -> float:
     """Lateral speed towards the reference offset: -k_lane (d - d_ref) [m/s].
 
     The potential is U_lane = k_lane (d - d_ref)^2 / 2 per unit lateral speed gain.
@@ -19,8 +21,9 @@ def lane_attraction(d_m: float, d_ref_m: float, params: RoadParams) -> float:
     return -params.k_lane * (d_m - d_ref_m)
 
 
+@njit(cache=True)
 def edge_barrier(d_m: float, d_min_m: float, d_max_m: float, half_width_m: float,
-                 params: RoadParams) -> float:
+                 params) -> float:
     """Lateral speed pushing the car back inside [d_min, d_max] (the road's edges) [m/s].
 
     Zero while the car's side is more than `edge_margin_m` inside the edge, then linear in the
@@ -31,7 +34,8 @@ def edge_barrier(d_m: float, d_min_m: float, d_max_m: float, half_width_m: float
     return params.k_edge * (max(low - d_m, 0.0) - max(d_m - high, 0.0))
 
 
-def desired_speed(v_mps: float, v_des_mps: float, params: RoadParams) -> float:
+@njit(cache=True)
+def desired_speed(v_mps: float, v_des_mps: float, params) -> float:
     """Acceleration towards the desired speed: k_speed (v_des - v) [m/s^2]."""
     return params.k_speed * (v_des_mps - v_mps)
 

@@ -10,12 +10,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from apf_highway.lane_frame import to_lane_frame
 
 FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")
+VEHICLE_LENGTH_M = 5.0  # highway-env's AbstractLane.VEHICLE_LENGTH: lane-end tolerance [m]
 
 
 class ObservationError(ValueError):
@@ -78,48 +81,167 @@ def read_observation(obs: np.ndarray, features: tuple[str, ...] = FEATURES
     return ego_p, ego_v, others[:, 1:3] + ego_p, others[:, 3:5] + ego_v, heading
 
 
+class Road(NamedTuple):
+    """One road of the network (its side-by-side lanes) as the tracker keeps it.
+
+    straight: for a road of straight lanes, arrays over its k lanes: start points, unit
+    directions, unit lateral vectors (k, 2), lengths [m], widths [m] and speed limits [m/s]
+    (inf for none) (k,), in that order (what `perceive_straight` reads); None when a lane of the
+    road is curved.
+    """
+
+    lanes: tuple
+    objects: tuple
+    straight: tuple | None
+
+
 class LaneTracker:
     """Finds the ego's lane cheaply: among the lanes of the road it was on, else the whole
     network (highway-env's `get_closest_lane_index`). One per episode."""
 
     def __init__(self, network) -> None:
         self.network = network
-        self.index = None
+        self.index = None  # the lane the ego was last found on (highway-env lane index)
+        self.road_now: Road | None = None  # the road of `index`
+        self._roads: dict = {}
 
-    def locate(self, position: np.ndarray, heading: float) -> tuple[tuple, np.ndarray]:
-        """(ego lane index, the road's lanes, the ego's (s, d) in each of them)."""
+    def locate(self, position: np.ndarray, heading: float) -> tuple[tuple, Road, np.ndarray]:
+        """(ego lane index, its road, the ego's (s, d) in each of the road's lanes)."""
         if self.index is not None:
-            lanes, coords = self._road_coords(self.index, position)
+            road = self.road(self.index)
+            coords = self._coords(road, position)
             best = int(np.argmin(np.abs(coords[:, 1])))
-            lane = self.network.get_lane(lanes[best])
-            if -lane.VEHICLE_LENGTH <= coords[best, 0] < lane.length:
-                self.index = lanes[best]
-                return self.index, lanes, coords
+            if -VEHICLE_LENGTH_M <= coords[best, 0] < road.objects[best].length:
+                self.index, self.road_now = road.lanes[best], road
+                return self.index, road, coords
         self.index = self.network.get_closest_lane_index(position, heading)
-        lanes, coords = self._road_coords(self.index, position)
-        return self.index, lanes, coords
+        self.road_now = road = self.road(self.index)
+        return self.index, road, self._coords(road, position)
 
-    def _road_coords(self, index, position) -> tuple[tuple, np.ndarray]:
-        lanes = tuple(self.network.all_side_lanes(index))
-        coords = np.array([self.network.get_lane(li).local_coordinates(position)
-                           for li in lanes], dtype=float)
-        return lanes, coords
+    def stay_on(self, lane: int) -> None:
+        """The ego was found on lane position `lane` of `road_now` (by the compiled step)."""
+        self.index = self.road_now.lanes[lane]
+
+    def road(self, index) -> Road:
+        """The road of lane `index` (built once per road)."""
+        key = index[:2]
+        if key not in self._roads:
+            lanes = tuple(self.network.all_side_lanes(index))
+            objects = tuple(self.network.get_lane(li) for li in lanes)
+            straight = None
+            if all(type(lane).__name__ == "StraightLane" for lane in objects):
+                straight = tuple(np.array([getattr(o, name) for o in objects], dtype=np.float64)
+                                 for name in ("start", "direction", "direction_lateral", "length",
+                                              "width"))
+                straight += (np.array([o.speed_limit or np.inf for o in objects], dtype=float),)
+            self._roads[key] = Road(lanes, objects, straight)
+        return self._roads[key]
+
+    @staticmethod
+    def _coords(road: Road, position: np.ndarray) -> np.ndarray:
+        if road.straight is not None:
+            return straight_coords(np.asarray(position, dtype=np.float64), *road.straight[:3])
+        return np.array([lane.local_coordinates(position) for lane in road.objects], dtype=float)
 
 
 def build_scene(obs: np.ndarray, tracker: LaneTracker) -> Scene:
     """Lane-frame scene of an observation; `tracker` knows the road network and the ego's lane.
 
     The other lanes' centre offsets are the differences of the ego's lateral coordinate in each
-    lane (exact for parallel lanes, the local value on curves).
+    lane (exact for parallel lanes, the local value on curves). Straight roads take the compiled
+    path (`perceive_straight`); curved ones go through the lanes' `local_coordinates`.
     """
+    obs = np.asarray(obs, dtype=np.float64)
+    if obs.ndim != 2 or obs.shape[1] != len(FEATURES):
+        read_observation(obs)  # raises the error naming the expected features
+    ego = obs[0]
+    if not (ego[0] >= 0.5 and math.isfinite(ego.sum())):
+        raise ObservationError("the ego row of the observation is missing or not finite")
+    index, road, coords = tracker.locate(obs[0, 1:3], math.atan2(ego[6], ego[5]))
+    current = road.lanes.index(index)
+    if road.straight is not None:
+        return straight_scene(obs, road, current)
     ego_p, ego_v, obs_p, obs_v, heading = read_observation(obs)
-    lane_index, lanes, coords = tracker.locate(ego_p, heading)
-    current = lanes.index(lane_index)
-    lane = tracker.network.get_lane(lane_index)
-    sd, v = to_lane_frame(lane, np.vstack([ego_p, obs_p]), np.vstack([ego_v, obs_v]))
-    lane_d = coords[current, 1] - coords[:, 1]
+    sd, v = to_lane_frame(road.objects[current], np.vstack([ego_p, obs_p]),
+                          np.vstack([ego_v, obs_v]))
+    return _scene(road, current, coords[current, 1] - coords[:, 1], sd[0], v[0], sd[1:], v[1:],
+                  ego_p, heading, math.hypot(*ego_v))
+
+
+def straight_scene(obs: np.ndarray, road: Road, lane: int) -> Scene:
+    """Scene of a float64 observation in lane position `lane` of a straight road."""
+    return _scene(road, *perceive_straight(obs, *road.straight[:4], VEHICLE_LENGTH_M, lane))
+
+
+def _scene(road: Road, current: int, lane_d, ego_sd, ego_v, obs_sd, obs_v, position, heading,
+           speed) -> Scene:
+    lane = road.objects[current]
     return Scene(
-        ego_sd=sd[0], ego_v=v[0], obs_sd=sd[1:], obs_v=v[1:], lanes=lanes, lane_d=lane_d,
-        current=current, lane_width_m=float(lane.width_at(sd[0, 0])), lane=lane,
-        heading=heading, speed=float(np.linalg.norm(ego_v)), position=ego_p,
+        ego_sd=ego_sd, ego_v=ego_v, obs_sd=obs_sd, obs_v=obs_v, lanes=road.lanes, lane_d=lane_d,
+        current=current, lane_width_m=float(lane.width_at(ego_sd[0])), lane=lane,
+        heading=heading, speed=speed, position=position,
         speed_limit_mps=float(lane.speed_limit) if lane.speed_limit else float("inf"))
+
+
+@njit(cache=True)
+def perceive_straight(obs, starts, directions, laterals, lengths, vehicle_length, current):
+    """Compiled perception on a road of straight lanes (the rows of starts, directions, laterals
+    (k, 2) and lengths (k,) [m]). current: the ego's lane, or -1 to find it: the lane whose centre
+    is nearest, if the ego is on it lengthwise (from -vehicle_length [m] to its end), else -1
+    is returned as the lane and the rest is unset. Returns the lane, lane_d (k,) (each lane
+    centre's offset from the ego lane's [m]), and `observation_frame` in that lane."""
+    coords = straight_coords(obs[0, 1:3], starts, directions, laterals)
+    if current < 0:
+        current = int(np.argmin(np.abs(coords[:, 1])))
+        if not -vehicle_length <= coords[current, 0] < lengths[current]:
+            current = -1
+    lane = max(current, 0)
+    lane_d = coords[lane, 1] - coords[:, 1]
+    frame = observation_frame(obs, starts[lane], directions[lane], laterals[lane])
+    return (current, lane_d, *frame)
+
+
+@njit(cache=True)
+def observation_frame(obs, start, direction, lateral):
+    """Compiled `read_observation` + `to_lane_frame` for the straight lane through `start` [m]
+    with unit `direction` and `lateral` vectors. obs: float64 rows of FEATURES. Rows with
+    presence < 0.5 or a non-finite value are dropped. Returns ego_sd (2,), ego_v (2,),
+    obs_sd (n, 2), obs_v (n, 2) [m, m/s], and the ego's world position (2,) [m], heading [rad]
+    and speed [m/s]."""
+    keep = np.zeros(obs.shape[0], dtype=np.bool_)
+    for i in range(1, obs.shape[0]):
+        keep[i] = obs[i, 0] > 0.5 and np.isfinite(obs[i]).all()
+    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
+    ego_sd, ego_v = np.empty(2), np.empty(2)
+    n = keep.sum()
+    obs_sd, obs_v = np.empty((n, 2)), np.empty((n, 2))
+    _to_lane(ex, ey, evx, evy, start, direction, lateral, ego_sd, ego_v)
+    k = 0
+    for i in range(1, obs.shape[0]):
+        if keep[i]:
+            _to_lane(obs[i, 1] + ex, obs[i, 2] + ey, obs[i, 3] + evx, obs[i, 4] + evy,
+                     start, direction, lateral, obs_sd[k], obs_v[k])
+            k += 1
+    return (ego_sd, ego_v, obs_sd, obs_v, np.array([ex, ey]), math.atan2(obs[0, 6], obs[0, 5]),
+            math.sqrt(evx * evx + evy * evy))
+
+
+@njit(cache=True)
+def _to_lane(x, y, vx, vy, start, direction, lateral, sd_out, v_out):
+    """One world position [m] and velocity [m/s] into a straight lane's (s, d) frame."""
+    dx, dy = x - start[0], y - start[1]
+    sd_out[0] = dx * direction[0] + dy * direction[1]
+    sd_out[1] = dx * lateral[0] + dy * lateral[1]
+    v_out[0] = vx * direction[0] + vy * direction[1]
+    v_out[1] = vx * lateral[0] + vy * lateral[1]
+
+
+@njit(cache=True)
+def straight_coords(position, starts, directions, laterals):
+    """(s, d) [m] of a world position in each of k straight lanes (rows of the (k, 2) arrays)."""
+    out = np.empty((starts.shape[0], 2))
+    for k in range(starts.shape[0]):
+        dx, dy = position[0] - starts[k, 0], position[1] - starts[k, 1]
+        out[k, 0] = dx * directions[k, 0] + dy * directions[k, 1]
+        out[k, 1] = dx * laterals[k, 0] + dy * laterals[k, 1]
+    return out

@@ -39,20 +39,20 @@ def test_seek_speed_drops_back_only_when_there_is_room_behind():
     params = ControllerParams()
     # Neighbour lane 0: a car alongside (bumper gap < 0) at 21 m/s, nothing behind.
     nb = lane_neighbours(scene([(0, 1.0, 21.0)]), FIELD)
-    assert seek_speed(nb, 0, 22.0, params) == pytest.approx(21.0 - params.seek_dv_mps)
+    assert seek_speed(nb, 0, 22.0, params.values) == pytest.approx(21.0 - params.seek_dv_mps)
     # A car 8 m behind in that lane: dropping back would run into it.
     nb = lane_neighbours(scene([(0, 1.0, 21.0), (0, -13.0, 21.0)]), FIELD)
-    assert seek_speed(nb, 0, 22.0, params) == np.inf
+    assert seek_speed(nb, 0, 22.0, params.values) == np.inf
     # Front gap already long enough: nothing to seek.
     nb = lane_neighbours(scene([(0, 60.0, 21.0)]), FIELD)
-    assert seek_speed(nb, 0, 22.0, params) == np.inf
+    assert seek_speed(nb, 0, 22.0, params.values) == np.inf
 
 
 def test_committed_change_does_not_ask_for_the_front_time_gap():
     params = ControllerParams()
     nb = lane_neighbours(scene([(0, 17.0, 25.0)]), FIELD)  # 12 m bumper gap, same speed
-    assert not is_safe(nb, 25.0, params)[0]  # 4 m + 0.8 s x 25 m/s = 24 m asked for
-    assert is_safe(nb, 25.0, params, committed=True)[0]
+    assert not is_safe(nb, 25.0, params.values)[0]  # 4 m + 0.8 s x 25 m/s = 24 m asked for
+    assert is_safe(nb, 25.0, params.values, True)[0]
 
 
 def test_emergency_takes_a_neighbour_lane_that_a_normal_change_refuses():
