@@ -30,6 +30,7 @@ import functools
 import math
 from collections.abc import Callable
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -37,11 +38,10 @@ from apf_highway import fields
 from apf_highway.fields import obstacle_terms
 from apf_highway.lane_frame import wrap_to_pi
 from apf_highway.lane_selection import LaneSelector, neighbours, select_lane
-from apf_highway.params import ControllerValues, FieldParams, FieldValues, Params, RoadValues
+from apf_highway.params import FieldParams, Params
 from apf_highway.road_terms import desired_speed, edge_barrier, lane_attraction
 from apf_highway.scene import (
     FEATURES,
-    VEHICLE_LENGTH_M,
     LaneTracker,
     ObservationError,
     Scene,
@@ -103,10 +103,10 @@ class APFController:
         self.shape = shape
         self.params = params or Params()
         self._shape_code = fields.SHAPE_CODES[shape]
-        # Plain tuples cross into compiled code ~5x faster than named ones (numba's dispatcher).
-        self._values = tuple(tuple(getattr(self.params, section).values)
-                             for section in ("field", "road", "controller"))
+        self._records = tuple(getattr(self.params, section).record
+                              for section in ("field", "road", "controller"))
         self._tau_pursuit_s = self.params.controller.tau_pursuit_s
+        self._straight_step = straight_step
         self.selector = LaneSelector(self.params.controller, self.params.field)
         self.last: Decision | None = None
 
@@ -123,7 +123,7 @@ class APFController:
         self.longitudinal, self.lateral = action.longitudinal, action.lateral
         self.accel_range = action.acceleration_range
         self.steer_range = action.steering_range
-        self.vehicle_length = core.vehicle.LENGTH
+        self.vehicle_length = float(core.vehicle.LENGTH)
         self.t = 0.0
         self.steering = 0.0
         self.selector.reset()
@@ -135,14 +135,16 @@ class APFController:
         On a straight road the ego was already on, the whole step is one compiled call
         (`straight_step`); otherwise the scene is built in Python and `decide` runs.
         """
-        obs = np.asarray(obs, dtype=np.float64)
+        obs = np.ascontiguousarray(obs, dtype=np.float64)
         decision = None
         road = self.tracker.road_now
         if road is not None and road.straight is not None and obs.ndim == 2 and (
                 obs.shape[1] == len(FEATURES)):
-            lane, accel, steering, target = straight_step(
-                obs, *road.straight, VEHICLE_LENGTH_M, self._shape_code, self.t, self.dt,
-                self.steering, self.vehicle_length, self.selector.state, *self._values)
+            args = (obs, road.straight, self._shape_code, self.t, self.dt, self.steering,
+                    self.vehicle_length, self.selector.state, *self._records)
+            lane, accel, steering, target = self._straight_step(*args)
+            if self._straight_step is straight_step:  # compiled now: skip the dispatch from now on
+                self._straight_step = entry_point(straight_step, args)
             if lane >= 0:
                 self.tracker.stay_on(lane)
                 decision = Decision(accel, steering, target, self.shape, self.params.field,
@@ -168,8 +170,20 @@ class APFController:
             self._shape_code, scene.ego_sd, scene.ego_v, scene.obs_sd, scene.obs_v,
             scene.lane_d, scene.current, scene.lane_width_m, scene.speed_limit_mps,
             scene.heading, scene.lane.heading_at(s_ahead), scene.speed, self.t, self.dt,
-            self.steering, self.vehicle_length, self.selector.state, *self._values)
+            self.steering, self.vehicle_length, self.selector.state,
+            *(record[0] for record in self._records))
         return Decision(accel, steering, target, self.shape, self.params.field, scene)
+
+
+def entry_point(dispatcher, args: tuple) -> Callable:
+    """The machine-code entry point of a compiled (numba) function for the types of `args`, or
+    the function itself if it has none: calling the entry point skips numba's per-call type
+    dispatch (about 8 us of a policy step after an `env.step`, measured). Only for arguments
+    whose types never change between calls: the entry point does not check them."""
+    try:
+        return dispatcher.overloads[tuple(numba.typeof(a) for a in args)].entry_point
+    except (AttributeError, KeyError):
+        return dispatcher
 
 
 def check_observation_config(config: dict) -> None:
@@ -190,7 +204,7 @@ def check_observation_config(config: dict) -> None:
 @njit(cache=True)
 def control_step(shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, current, lane_width, speed_limit,
                  heading, lane_heading_ahead, speed, t, dt, steering_prev, vehicle_length,
-                 selector_state, field, road, controller):
+                 selector_state, fp, rp, cp):
     """One step of the controller for a lane-frame scene (see `Scene`); compiled.
 
     lane_heading_ahead: the ego lane's heading [rad] `tau_pursuit_s` ahead; t: time [s]; dt: policy
@@ -200,7 +214,6 @@ def control_step(shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, current, lane_widt
     Returns acceleration [m/s^2], steering [rad] and the target lane (position in the road's
     lanes).
     """
-    fp, rp, cp = FieldValues(*field), RoadValues(*road), ControllerValues(*controller)
     eta, force, lane_potential = obstacle_terms(shape, ego_sd[0], ego_sd[1], lane_d, ego_v,
                                                 obs_sd, obs_v, fp)
     push, need = path_terms(ego_sd, ego_v[0], obs_sd, obs_v, eta, lane_d[current], fp, cp)
@@ -218,24 +231,25 @@ def control_step(shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, current, lane_widt
 
 
 @njit(cache=True)
-def straight_step(obs, starts, directions, laterals, lengths, widths, speed_limits,
-                  lane_end_tolerance, shape, t, dt, steering_prev, vehicle_length, selector_state,
-                  field, road, controller):
-    """The whole policy step on a road of straight lanes (`scene.Road.straight`), compiled:
-    `scene.perceive_straight` then `control_step`. Returns (lane, acceleration [m/s^2], steering
-    [rad], target lane); lane -1 when the ego is no longer on this road lengthwise, -2 when the
-    ego row of `obs` is absent or not finite (the caller then takes the checked Python path)."""
+def straight_step(obs, table, shape, t, dt, steering_prev, vehicle_length, selector_state, field,
+                  road, controller):
+    """The whole policy step on a road of straight lanes (`scene.Road.straight` table), compiled:
+    `scene.perceive_straight` then `control_step`. field, road, controller: the `Params`
+    sections' `.record` arrays (arrays cross into compiled code fastest). Returns (lane,
+    acceleration [m/s^2], steering [rad], target lane); lane -1 when the ego is no longer on this
+    road lengthwise, -2 when the ego row of `obs` is absent or not finite (the caller then takes
+    the checked Python path)."""
     if not (obs[0, 0] >= 0.5 and np.isfinite(obs[0]).all()):
         return -2, 0.0, 0.0, -1
-    lane, lane_d, ego_sd, ego_v, obs_sd, obs_v, _, heading, speed = perceive_straight(
-        obs, starts, directions, laterals, lengths, lane_end_tolerance, -1)
+    lane, lane_d, ego_sd, ego_v, obs_sd, obs_v, _, heading, speed = perceive_straight(obs, table,
+                                                                                      -1)
     if lane < 0:
         return -1, 0.0, 0.0, -1
-    lane_heading = math.atan2(directions[lane, 1], directions[lane, 0])
+    lane_heading = math.atan2(table[lane, 3], table[lane, 2])
     accel, steer, target = control_step(
-        shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, lane, widths[lane], speed_limits[lane],
+        shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, lane, table[lane, 7], table[lane, 8],
         heading, lane_heading, speed, t, dt, steering_prev, vehicle_length, selector_state,
-        field, road, controller)
+        field[0], road[0], controller[0])
     return lane, accel, steer, target
 
 

@@ -184,17 +184,27 @@ def select_lane(state, current, nb, v_ego, lane_potential, t, emergency, cp):
     value = free_speed(nb, cp.v_des_mps, cp)
     if cp.gap_seek:
         value = route_value(value, target, cp.lane_gain_mps)
-    costs = -value + cp.lane_potential_gain * np.minimum(lane_potential, 10.0)
+    cost_left, cost_right, cost_here = (_lane_cost(value, lane_potential, left, cp),
+                                        _lane_cost(value, lane_potential, right, cp),
+                                        _lane_cost(value, lane_potential, target, cp))
     seeking = int(state[SEEKING]) if state[SEEKING] < k else -1
-    order = (right, left) if right < k and (left < 0 or costs[right] < costs[left]) else (
-        left, right)
-    for side in order:
+    by_cost = ((right, cost_right), (left, cost_left)) if right < k and (
+        left < 0 or cost_right < cost_left) else ((left, cost_left), (right, cost_right))
+    for side, cost in by_cost:
         if 0 <= side < k and safe[side] and (
-                side == seeking or costs[side] < costs[target] - cp.lane_gain_mps):
+                side == seeking or cost < cost_here - cp.lane_gain_mps):
             return _change(state, current, side, t), np.inf
     if not cp.gap_seek:
         return target, np.inf
     return current, _seek(state, current, nb, value, v_ego, seeking, t, cp)
+
+
+@njit(cache=True)
+def _lane_cost(value, lane_potential, k, cp):
+    """cost_k = -value_k + lane_potential_gain * min(U_k, 10) [m/s]; 0 for a lane off the road."""
+    if not 0 <= k < value.shape[0]:
+        return 0.0
+    return -value[k] + cp.lane_potential_gain * min(lane_potential[k], 10.0)
 
 
 @njit(cache=True)

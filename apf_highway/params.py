@@ -7,13 +7,14 @@ keys are errors with a close-match suggestion, never silently ignored.
 
 from __future__ import annotations
 
-import collections
 import dataclasses
 import difflib
 import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from apf_highway.errors import UsageError
 
@@ -47,12 +48,19 @@ class _Validated:
         """Checks between fields; subclasses override."""
 
     @functools.cached_property
-    def values(self) -> tuple:
-        """The parameters as a named tuple of floats and bools, with the same field names: the
-        form the compiled (numba) kernels read."""
-        cls = _TUPLE_CLASSES[type(self)]
-        return cls(*(v if isinstance(v, bool) else float(v)
-                     for v in (getattr(self, f.name) for f in dataclasses.fields(self))))
+    def record(self) -> np.ndarray:
+        """The parameters as a one-element numpy structured array with the same field names
+        (float64 numbers, bool switches): the form compiled (numba) code reads cheaply."""
+        fs = dataclasses.fields(self)
+        dtype = np.dtype([(f.name, np.bool_ if f.type in (bool, "bool") else np.float64)
+                          for f in fs])
+        return np.array([tuple(getattr(self, f.name) for f in fs)], dtype=dtype)
+
+    @property
+    def values(self) -> np.void:
+        """`record[0]`: the record a compiled function takes as its fp, rp or cp argument (where
+        `cp.v_des_mps` reads as here; in Python, index it: `values["v_des_mps"]`)."""
+        return self.record[0]
 
 
 def _allowed_text(lo: float | None, hi: float | None, strict: bool) -> str:
@@ -143,21 +151,6 @@ class ControllerParams(_Validated):
     brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
     brake_engage_mps2: float = _p(1.0, 0.0, doc="braking authority engages above this need [m/s^2]")
     corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
-
-
-def _named_tuple(cls: type) -> type:
-    """A module-level named tuple class with the fields of dataclass `cls` (picklable, so numba
-    can cache kernels compiled for it)."""
-    name = cls.__name__.replace("Params", "Values")
-    return collections.namedtuple(name, [f.name for f in dataclasses.fields(cls)],
-                                  module=__name__)
-
-
-FieldValues = _named_tuple(FieldParams)
-RoadValues = _named_tuple(RoadParams)
-ControllerValues = _named_tuple(ControllerParams)
-_TUPLE_CLASSES = {FieldParams: FieldValues, RoadParams: RoadValues,
-                  ControllerParams: ControllerValues}
 
 
 @dataclass(frozen=True)

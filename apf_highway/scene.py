@@ -84,10 +84,10 @@ def read_observation(obs: np.ndarray, features: tuple[str, ...] = FEATURES
 class Road(NamedTuple):
     """One road of the network (its side-by-side lanes) as the tracker keeps it.
 
-    straight: for a road of straight lanes, arrays over its k lanes: start points, unit
-    directions, unit lateral vectors (k, 2), lengths [m], widths [m] and speed limits [m/s]
-    (inf for none) (k,), in that order (what `perceive_straight` reads); None when a lane of the
-    road is curved.
+    straight: for a road of straight lanes, a (k, 9) table, one row per lane: start point [m],
+    unit direction, unit lateral vector (two columns each), length [m], width [m], speed limit
+    [m/s] (inf for none) (what `perceive_straight` reads); None when a lane of the road is
+    curved.
     """
 
     lanes: tuple
@@ -130,17 +130,16 @@ class LaneTracker:
             objects = tuple(self.network.get_lane(li) for li in lanes)
             straight = None
             if all(type(lane).__name__ == "StraightLane" for lane in objects):
-                straight = tuple(np.array([getattr(o, name) for o in objects], dtype=np.float64)
-                                 for name in ("start", "direction", "direction_lateral", "length",
-                                              "width"))
-                straight += (np.array([o.speed_limit or np.inf for o in objects], dtype=float),)
+                straight = np.array([[*o.start, *o.direction, *o.direction_lateral, o.length,
+                                      o.width, o.speed_limit or np.inf] for o in objects],
+                                    dtype=np.float64)
             self._roads[key] = Road(lanes, objects, straight)
         return self._roads[key]
 
     @staticmethod
     def _coords(road: Road, position: np.ndarray) -> np.ndarray:
         if road.straight is not None:
-            return straight_coords(np.asarray(position, dtype=np.float64), *road.straight[:3])
+            return straight_coords(np.asarray(position, dtype=np.float64), road.straight)
         return np.array([lane.local_coordinates(position) for lane in road.objects], dtype=float)
 
 
@@ -170,7 +169,7 @@ def build_scene(obs: np.ndarray, tracker: LaneTracker) -> Scene:
 
 def straight_scene(obs: np.ndarray, road: Road, lane: int) -> Scene:
     """Scene of a float64 observation in lane position `lane` of a straight road."""
-    return _scene(road, *perceive_straight(obs, *road.straight[:4], VEHICLE_LENGTH_M, lane))
+    return _scene(road, *perceive_straight(obs, road.straight, lane))
 
 
 def _scene(road: Road, current: int, lane_d, ego_sd, ego_v, obs_sd, obs_v, position, heading,
@@ -184,20 +183,23 @@ def _scene(road: Road, current: int, lane_d, ego_sd, ego_v, obs_sd, obs_v, posit
 
 
 @njit(cache=True)
-def perceive_straight(obs, starts, directions, laterals, lengths, vehicle_length, current):
-    """Compiled perception on a road of straight lanes (the rows of starts, directions, laterals
-    (k, 2) and lengths (k,) [m]). current: the ego's lane, or -1 to find it: the lane whose centre
-    is nearest, if the ego is on it lengthwise (from -vehicle_length [m] to its end), else -1
-    is returned as the lane and the rest is unset. Returns the lane, lane_d (k,) (each lane
-    centre's offset from the ego lane's [m]), and `observation_frame` in that lane."""
-    coords = straight_coords(obs[0, 1:3], starts, directions, laterals)
+def perceive_straight(obs, table, current):
+    """Compiled perception on a road of straight lanes (`Road.straight` table). current: the
+    ego's lane, or -1 to find it: the lane whose centre is nearest, if the ego is on it lengthwise
+    (from -VEHICLE_LENGTH_M to its end), else -1 is returned as the lane and the rest is unset.
+    Returns the lane, lane_d (k,) (each lane centre's offset from the ego lane's [m]), and
+    `observation_frame` in that lane."""
+    coords = straight_coords(obs[0, 1:3], table)
     if current < 0:
-        current = int(np.argmin(np.abs(coords[:, 1])))
-        if not -vehicle_length <= coords[current, 0] < lengths[current]:
+        current = 0
+        for k in range(1, coords.shape[0]):
+            if abs(coords[k, 1]) < abs(coords[current, 1]):
+                current = k
+        if not -VEHICLE_LENGTH_M <= coords[current, 0] < table[current, 6]:
             current = -1
     lane = max(current, 0)
     lane_d = coords[lane, 1] - coords[:, 1]
-    frame = observation_frame(obs, starts[lane], directions[lane], laterals[lane])
+    frame = observation_frame(obs, table[lane, 0:2], table[lane, 2:4], table[lane, 4:6])
     return (current, lane_d, *frame)
 
 
@@ -208,22 +210,32 @@ def observation_frame(obs, start, direction, lateral):
     presence < 0.5 or a non-finite value are dropped. Returns ego_sd (2,), ego_v (2,),
     obs_sd (n, 2), obs_v (n, 2) [m, m/s], and the ego's world position (2,) [m], heading [rad]
     and speed [m/s]."""
-    keep = np.zeros(obs.shape[0], dtype=np.bool_)
+    n = 0
     for i in range(1, obs.shape[0]):
-        keep[i] = obs[i, 0] > 0.5 and np.isfinite(obs[i]).all()
+        n += _is_present(obs, i)
     ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
     ego_sd, ego_v = np.empty(2), np.empty(2)
-    n = keep.sum()
     obs_sd, obs_v = np.empty((n, 2)), np.empty((n, 2))
     _to_lane(ex, ey, evx, evy, start, direction, lateral, ego_sd, ego_v)
     k = 0
     for i in range(1, obs.shape[0]):
-        if keep[i]:
+        if _is_present(obs, i):
             _to_lane(obs[i, 1] + ex, obs[i, 2] + ey, obs[i, 3] + evx, obs[i, 4] + evy,
                      start, direction, lateral, obs_sd[k], obs_v[k])
             k += 1
     return (ego_sd, ego_v, obs_sd, obs_v, np.array([ex, ey]), math.atan2(obs[0, 6], obs[0, 5]),
             math.sqrt(evx * evx + evy * evy))
+
+
+@njit(cache=True)
+def _is_present(obs, i):
+    """Row i is a vehicle: presence > 0.5 and every feature finite."""
+    if not obs[i, 0] > 0.5:
+        return False
+    for j in range(obs.shape[1]):  # noqa: SIM110 (numba compiles no generator)
+        if not math.isfinite(obs[i, j]):
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -237,11 +249,11 @@ def _to_lane(x, y, vx, vy, start, direction, lateral, sd_out, v_out):
 
 
 @njit(cache=True)
-def straight_coords(position, starts, directions, laterals):
-    """(s, d) [m] of a world position in each of k straight lanes (rows of the (k, 2) arrays)."""
-    out = np.empty((starts.shape[0], 2))
-    for k in range(starts.shape[0]):
-        dx, dy = position[0] - starts[k, 0], position[1] - starts[k, 1]
-        out[k, 0] = dx * directions[k, 0] + dy * directions[k, 1]
-        out[k, 1] = dx * laterals[k, 0] + dy * laterals[k, 1]
+def straight_coords(position, table):
+    """(s, d) [m] of a world position in each lane of a straight road (`Road.straight`), (k, 2)."""
+    out = np.empty((table.shape[0], 2))
+    for k in range(table.shape[0]):
+        dx, dy = position[0] - table[k, 0], position[1] - table[k, 1]
+        out[k, 0] = dx * table[k, 2] + dy * table[k, 3]
+        out[k, 1] = dx * table[k, 4] + dy * table[k, 5]
     return out

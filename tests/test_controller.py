@@ -165,3 +165,40 @@ def test_braking_stops_at_a_standstill_and_never_reverses():
     rolling_back = dataclasses.replace(scene, ego_v=np.array([-0.4, 0.0]))
     assert ctrl.decide(rolling_back).accel_mps2 == pytest.approx(0.4 / ctrl.dt)
     env.close()
+
+
+@pytest.mark.episode
+def test_compiled_step_matches_the_python_scene_path_and_its_entry_point():
+    """The same episode driven three ways gives the same actions bit for bit: the compiled step
+    through numba's dispatcher, through its entry point (the default after the first step), and
+    the scene built in Python followed by `decide` (the curved-road path)."""
+    from apf_highway import controller as ctl
+    from apf_highway.scene import build_scene
+
+    def actions(mode):
+        env = make_env("highway-fast-v0", duration_s=8)
+        obs, _ = env.reset(seed=2011)
+        ctrl = APFController("focal-relative")
+        ctrl.reset(env)
+        out, done = [], False
+        while not done:
+            if mode == "python":
+                ctrl.last = ctrl.decide(build_scene(obs, ctrl.tracker))
+                ctrl.steering, ctrl.t = ctrl.last.steering_rad, ctrl.t + ctrl.dt
+                action = np.array([ctl._normalise(ctrl.last.accel_mps2, ctrl.accel_range),
+                                   ctl._normalise(ctrl.last.steering_rad, ctrl.steer_range)],
+                                  dtype=np.float32)
+            else:
+                if mode == "dispatcher":
+                    ctrl._straight_step = ctl.straight_step
+                action = ctrl.act(obs)
+            out.append(action)
+            obs, _, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+        env.close()
+        return np.array(out), ctrl
+
+    fast, ctrl = actions("entry point")
+    assert ctrl._straight_step is not ctl.straight_step  # the entry point was taken
+    np.testing.assert_array_equal(fast, actions("dispatcher")[0])
+    np.testing.assert_array_equal(fast, actions("python")[0])
