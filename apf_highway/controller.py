@@ -41,7 +41,11 @@ from apf_highway.lane_selection import LaneSelector, neighbours, select_lane
 from apf_highway.params import FieldParams, Params
 from apf_highway.road_terms import desired_speed, edge_barrier, lane_attraction
 from apf_highway.scene import (
+    DIR_X,
+    DIR_Y,
     FEATURES,
+    SPEED_LIMIT,
+    WIDTH,
     LaneTracker,
     ObservationError,
     Scene,
@@ -245,9 +249,10 @@ def straight_step(obs, table, shape, t, dt, steering_prev, vehicle_length, selec
                                                                                       -1)
     if lane < 0:
         return -1, 0.0, 0.0, -1
-    lane_heading = math.atan2(table[lane, 3], table[lane, 2])
+    lane_heading = math.atan2(table[lane, DIR_Y], table[lane, DIR_X])
     accel, steer, target = control_step(
-        shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, lane, table[lane, 7], table[lane, 8],
+        shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, lane, table[lane, WIDTH],
+        table[lane, SPEED_LIMIT],
         heading, lane_heading, speed, t, dt, steering_prev, vehicle_length, selector_state,
         field[0], road[0], controller[0])
     return lane, accel, steer, target

@@ -92,7 +92,11 @@ class Road(NamedTuple):
 
     lanes: tuple
     objects: tuple
-    straight: tuple | None
+    straight: np.ndarray | None
+
+
+# Columns of `Road.straight`.
+START_X, START_Y, DIR_X, DIR_Y, LAT_X, LAT_Y, LENGTH, WIDTH, SPEED_LIMIT = range(9)
 
 
 class LaneTracker:
@@ -195,11 +199,12 @@ def perceive_straight(obs, table, current):
         for k in range(1, coords.shape[0]):
             if abs(coords[k, 1]) < abs(coords[current, 1]):
                 current = k
-        if not -VEHICLE_LENGTH_M <= coords[current, 0] < table[current, 6]:
+        if not -VEHICLE_LENGTH_M <= coords[current, 0] < table[current, LENGTH]:
             current = -1
     lane = max(current, 0)
     lane_d = coords[lane, 1] - coords[:, 1]
-    frame = observation_frame(obs, table[lane, 0:2], table[lane, 2:4], table[lane, 4:6])
+    frame = observation_frame(obs, table[lane, START_X:START_Y + 1],
+                              table[lane, DIR_X:DIR_Y + 1], table[lane, LAT_X:LAT_Y + 1])
     return (current, lane_d, *frame)
 
 
@@ -253,7 +258,7 @@ def straight_coords(position, table):
     """(s, d) [m] of a world position in each lane of a straight road (`Road.straight`), (k, 2)."""
     out = np.empty((table.shape[0], 2))
     for k in range(table.shape[0]):
-        dx, dy = position[0] - table[k, 0], position[1] - table[k, 1]
-        out[k, 0] = dx * table[k, 2] + dy * table[k, 3]
-        out[k, 1] = dx * table[k, 4] + dy * table[k, 5]
+        dx, dy = position[0] - table[k, START_X], position[1] - table[k, START_Y]
+        out[k, 0] = dx * table[k, DIR_X] + dy * table[k, DIR_Y]
+        out[k, 1] = dx * table[k, LAT_X] + dy * table[k, LAT_Y]
     return out
