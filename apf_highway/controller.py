@@ -112,7 +112,11 @@ class APFController:
         self._tau_pursuit_s = self.params.controller.tau_pursuit_s
         self._straight_step = straight_step
         self.selector = LaneSelector(self.params.controller, self.params.field)
-        self.last: Decision | None = None
+        self._last: Decision | tuple | None = None
+
+    def __getstate__(self) -> dict:
+        """Picklable: the compiled entry point is not, so a copy starts from the dispatcher."""
+        return {**self.__dict__, "_straight_step": straight_step}
 
     def reset(self, env) -> None:
         """Read the road, the policy period and the action layout of a freshly reset env."""
@@ -131,17 +135,18 @@ class APFController:
         self.t = 0.0
         self.steering = 0.0
         self.selector.reset()
-        self.last = None
+        self._last = None
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """One policy step: observation -> normalised action in [-1, 1].
 
         On a straight road the ego was already on, the whole step is one compiled call
-        (`straight_step`); otherwise the scene is built in Python and `decide` runs.
+        (`straight_step`), and its `Decision` (`last`) is only made when asked for; otherwise the
+        scene is built in Python and `decide` runs.
         """
         obs = np.ascontiguousarray(obs, dtype=np.float64)
-        decision = None
         road = self.tracker.road_now
+        lane = -1
         if road is not None and road.straight is not None and obs.ndim == 2 and (
                 obs.shape[1] == len(FEATURES)):
             args = (obs, road.straight, self._shape_code, self.t, self.dt, self.steering,
@@ -149,23 +154,30 @@ class APFController:
             lane, accel, steering, target = self._straight_step(*args)
             if self._straight_step is straight_step:  # compiled now: skip the dispatch from now on
                 self._straight_step = entry_point(straight_step, args)
-            if lane >= 0:
-                self.tracker.stay_on(lane)
-                decision = Decision(accel, steering, target, self.shape, self.params.field,
-                                    functools.partial(straight_scene, obs, road, lane))
-        if decision is None:  # a new road, a curved one, or an observation to check
-            decision = self.decide(build_scene(obs, self.tracker))
-        self.last = decision
-        self.steering = decision.steering_rad
+        if lane >= 0:
+            self.tracker.stay_on(lane)
+            self._last = (accel, steering, target, obs, road, lane)
+        else:  # a new road, a curved one, or an observation to check
+            self._last = decision = self.decide(build_scene(obs, self.tracker))
+            accel, steering = decision.accel_mps2, decision.steering_rad
+        self.steering = steering
         self.t += self.dt
+        # highway-env's [-1, 1] action scale (the inverse of its utils.lmap), clipped
+        (a_lo, a_hi), (s_lo, s_hi) = self.accel_range, self.steer_range
+        accel = min(max(2.0 * (accel - a_lo) / (a_hi - a_lo) - 1.0, -1.0), 1.0)
+        steering = min(max(2.0 * (steering - s_lo) / (s_hi - s_lo) - 1.0, -1.0), 1.0)
         if self.longitudinal and self.lateral:
-            return np.array((_normalise(decision.accel_mps2, self.accel_range),
-                             _normalise(decision.steering_rad, self.steer_range)),
-                            dtype=np.float32)
-        if self.lateral:
-            return np.array((_normalise(decision.steering_rad, self.steer_range),),
-                            dtype=np.float32)
-        return np.array((_normalise(decision.accel_mps2, self.accel_range),), dtype=np.float32)
+            return np.array((accel, steering), dtype=np.float32)
+        return np.array((steering,) if self.lateral else (accel,), dtype=np.float32)
+
+    @property
+    def last(self) -> Decision | None:
+        """The last step's `Decision` (None before the first step)."""
+        if isinstance(self._last, tuple):  # made now, from what the compiled step returned
+            accel, steering, target, obs, road, lane = self._last
+            self._last = Decision(accel, steering, target, self.shape, self.params.field,
+                                  functools.partial(straight_scene, obs, road, lane))
+        return self._last
 
     def decide(self, scene: Scene) -> Decision:
         """Commands for one scene (pure given the selector's lane state)."""
@@ -320,14 +332,3 @@ def steering_command(d_ego, d_target, force_d, d_min, d_max, speed, heading, lan
     steering = min(max(math.atan(2 * math.tan(slip)), -cp.steer_max_rad), cp.steer_max_rad)
     max_step = cp.steer_rate_radps * dt
     return min(max(steering, steering_prev - max_step), steering_prev + max_step)
-
-
-def _normalise(value: float, value_range: tuple[float, float]) -> float:
-    """Map a physical command to highway-env's [-1, 1] action scale (inverse of utils.lmap)."""
-    lo, hi = value_range
-    return _clamp(2.0 * (value - lo) / (hi - lo) - 1.0, -1.0, 1.0)
-
-
-def _clamp(value: float, lo: float, hi: float) -> float:
-    """Scalar clip (np.clip costs microseconds on scalars)."""
-    return lo if value < lo else hi if value > hi else value

@@ -104,3 +104,14 @@ def test_lane_safety_and_free_speed_by_hand():
     np.testing.assert_array_equal(is_safe(nb, 25.0, cp), [True, False, False, False])
     np.testing.assert_array_equal(is_safe(nb, 25.0, cp, True), [True, True, False, False])
     np.testing.assert_allclose(free_speed(nb, 30.0, cp), [30.0, 27.0, 12.0, 30.0])
+
+
+def test_entry_point_falls_back_to_the_function_itself():
+    from apf_highway.controller import entry_point, straight_step
+
+    def plain():
+        return 0
+
+    assert entry_point(plain, ()) is plain  # no numba overloads at all
+    # Argument types it was never compiled for (strings): the dispatcher, which checks types.
+    assert entry_point(straight_step, ("not", "compiled")) is straight_step

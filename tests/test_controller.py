@@ -173,7 +173,6 @@ def test_compiled_step_matches_the_python_scene_path_and_its_entry_point():
     through numba's dispatcher, through its entry point (the default after the first step), and
     the scene built in Python followed by `decide` (the curved-road path)."""
     from apf_highway import controller as ctl
-    from apf_highway.scene import build_scene
 
     def actions(mode):
         env = make_env("highway-fast-v0", duration_s=8)
@@ -183,15 +182,10 @@ def test_compiled_step_matches_the_python_scene_path_and_its_entry_point():
         out, done = [], False
         while not done:
             if mode == "python":
-                ctrl.last = ctrl.decide(build_scene(obs, ctrl.tracker))
-                ctrl.steering, ctrl.t = ctrl.last.steering_rad, ctrl.t + ctrl.dt
-                action = np.array([ctl._normalise(ctrl.last.accel_mps2, ctrl.accel_range),
-                                   ctl._normalise(ctrl.last.steering_rad, ctrl.steer_range)],
-                                  dtype=np.float32)
-            else:
-                if mode == "dispatcher":
-                    ctrl._straight_step = ctl.straight_step
-                action = ctrl.act(obs)
+                ctrl.tracker.road_now = None  # as on a curved road: build_scene, then decide
+            elif mode == "dispatcher":
+                ctrl._straight_step = ctl.straight_step
+            action = ctrl.act(obs)
             out.append(action)
             obs, _, terminated, truncated, _ = env.step(action)
             done = terminated or truncated
@@ -202,3 +196,16 @@ def test_compiled_step_matches_the_python_scene_path_and_its_entry_point():
     assert ctrl._straight_step is not ctl.straight_step  # the entry point was taken
     np.testing.assert_array_equal(fast, actions("dispatcher")[0])
     np.testing.assert_array_equal(fast, actions("python")[0])
+
+
+def test_controller_pickles_after_a_step_and_the_copy_drives_on_identically():
+    import pickle
+
+    env = make_env("highway-fast-v0", duration_s=3)
+    obs, _ = env.reset(seed=2012)
+    ctrl = APFController("centred-ellipse")
+    ctrl.reset(env)
+    obs, *_ = env.step(ctrl.act(obs))
+    copy = pickle.loads(pickle.dumps(ctrl))
+    np.testing.assert_array_equal(copy.act(obs), ctrl.act(obs))
+    env.close()

@@ -1,0 +1,56 @@
+"""Do two benchmark runs drive the same episodes? Compares the behaviour columns (not the timing
+ones) episode by episode, for the episodes both runs hold.
+
+    python experiments/compare_episodes.py OLD NEW [--controllers a,b]
+
+OLD, NEW: a bench output folder (its results.sqlite, full precision) or an episodes.csv file
+(as written, rounded). Prints how many episodes are in both and how many match exactly; exits 1
+if any differs.
+"""
+
+import argparse
+import csv
+import sqlite3
+import sys
+from pathlib import Path
+
+KEY = ("controller", "env", "density", "params", "seed")
+BEHAVIOUR = ("crashed", "offroad", "sim_time_s", "distance_m", "mean_speed_mps", "min_ttc_s",
+             "min_gap_m", "rms_jerk_mps3", "lane_changes")
+
+
+def load(path: Path) -> dict:
+    """(controller, env, density, params, seed) -> behaviour values, from a store or a CSV."""
+    if path.is_dir():
+        con = sqlite3.connect(f"file:{path / 'results.sqlite'}?mode=ro", uri=True)
+        rows = con.execute(f"SELECT {', '.join(KEY + BEHAVIOUR)} FROM episodes "
+                           "WHERE status = 'ok'").fetchall()
+        return {tuple(str(v) for v in r[:len(KEY)]): r[len(KEY):] for r in rows}
+    with open(path, newline="") as f:
+        return {tuple(r[k] for k in KEY): tuple(r[c] for c in BEHAVIOUR)
+                for r in csv.DictReader(f)}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("old", type=Path)
+    parser.add_argument("new", type=Path)
+    parser.add_argument("--controllers", help="only these (comma-separated)")
+    args = parser.parse_args()
+    try:
+        old, new = load(args.old), load(args.new)
+    except (OSError, sqlite3.Error, KeyError) as exc:
+        print(f"compare_episodes: cannot read the runs: {exc}", file=sys.stderr)
+        return 2
+    wanted = set(args.controllers.split(",")) if args.controllers else None
+    common = [k for k in new if k in old and (wanted is None or k[0] in wanted)]
+    differ = [k for k in common if old[k] != new[k]]
+    print(f"{len(common)} episodes in both runs, {len(common) - len(differ)} identical in "
+          f"{', '.join(BEHAVIOUR)}")
+    for k in differ[:20]:
+        print("differs:", dict(zip(KEY, k, strict=True)))
+    return 1 if differ else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
