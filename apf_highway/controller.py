@@ -233,14 +233,14 @@ def control_step(shape, ego_sd, ego_v, obs_sd, obs_v, lane_d, current, lane_widt
     eta, force, lane_potential = obstacle_terms(shape, ego_sd[0], ego_sd[1], lane_d, ego_v,
                                                 obs_sd, obs_v, fp)
     push, need = path_terms(ego_sd, ego_v[0], obs_sd, obs_v, eta, lane_d[current], fp, cp)
-    nb = neighbours(ego_sd[0], lane_d, obs_sd, obs_v, (lane_width + fp.width_m) / 2, fp.length_m)
+    nb = neighbours(ego_sd[0], lane_d, obs_sd, obs_v, lane_width, fp)
     target, speed_cap = select_lane(selector_state, current, nb, ego_v[0], lane_potential, t,
                                     need < -cp.b_max_mps2, cp)
     if target != current:
         push, need = path_terms(ego_sd, ego_v[0], obs_sd, obs_v, eta, lane_d[target], fp, cp)
     v_des = min(cp.v_des_mps, speed_limit, speed_cap)
     accel = longitudinal(ego_v[0], v_des, push, need, dt, rp, cp)
-    d_min, d_max = lane_d.min() - lane_width / 2, lane_d.max() + lane_width / 2
+    d_min, d_max = lane_d.min() - lane_width / 2, lane_d.max() + lane_width / 2  # road edges
     steer = steering_command(ego_sd[1], lane_d[target], force[1], d_min, d_max, speed, heading,
                              lane_heading_ahead, steering_prev, dt, vehicle_length, fp, rp, cp)
     return accel, steer, target

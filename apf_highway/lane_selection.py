@@ -55,10 +55,11 @@ class LaneChoice(NamedTuple):
 
 
 @njit(cache=True)
-def neighbours(s_ego, lane_d, obs_sd, obs_v, half_overlap, length):
-    """Leader and follower in each lane centred at lane_d (k,) [m]: a car counts for every lane
-    whose centre is within `half_overlap` [m] of its own (so a car straddling two lanes blocks
-    both); gaps are bumper gaps (centre distance less `length` [m])."""
+def neighbours(s_ego, lane_d, obs_sd, obs_v, lane_width, fp):
+    """Leader and follower in each lane centred at lane_d (k,) [m], lanes `lane_width` [m] wide:
+    a car counts for every lane its footprint overlaps (so a car straddling two lanes blocks
+    both); gaps are bumper gaps (centre distance less the car length). fp: `FieldParams.values`."""
+    half_overlap = (lane_width + fp.width_m) / 2
     k = lane_d.shape[0]
     gap_front, v_front = np.full(k, np.inf), np.full(k, np.inf)
     gap_rear, v_rear = np.full(k, np.inf), np.zeros(k)
@@ -72,15 +73,14 @@ def neighbours(s_ego, lane_d, obs_sd, obs_v, half_overlap, length):
                 best_front, v_front[j] = ds, obs_v[i, 0]
             elif ds < 0 and -ds < best_rear:
                 best_rear, v_rear[j] = -ds, obs_v[i, 0]
-        gap_front[j], gap_rear[j] = best_front - length, best_rear - length
+        gap_front[j], gap_rear[j] = best_front - fp.length_m, best_rear - fp.length_m
     return Neighbours(gap_front, v_front, gap_rear, v_rear)
 
 
 def lane_neighbours(scene: Scene, field: FieldParams) -> Neighbours:
     """`neighbours` of every lane of a scene."""
-    half = (scene.lane_width_m + field.width_m) / 2
-    return neighbours(scene.ego_sd[0], scene.lane_d, scene.obs_sd, scene.obs_v, half,
-                      field.length_m)
+    return neighbours(scene.ego_sd[0], scene.lane_d, scene.obs_sd, scene.obs_v,
+                      scene.lane_width_m, field.values)
 
 
 @njit(cache=True)

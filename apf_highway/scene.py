@@ -51,12 +51,6 @@ class Scene:
     position: np.ndarray
     speed_limit_mps: float = float("inf")
 
-    @property
-    def road_edges(self) -> tuple[float, float]:
-        """(d_min, d_max) of the drivable road around the ego [m]."""
-        half = self.lane_width_m / 2
-        return float(self.lane_d.min() - half), float(self.lane_d.max() + half)
-
 
 def read_observation(obs: np.ndarray, features: tuple[str, ...] = FEATURES
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
