@@ -119,9 +119,22 @@ def seek_speed(nb, k, v_ego, cp):
 
 
 @njit(cache=True)
+def _rear_time_gap_share(v_rear, v_ego, cp):
+    """Share of the rear time gap asked of a new follower at v_rear [m/s]: 1 for a follower as
+    fast as the ego or faster, falling linearly to 0 for one `safe_gap_rear_fade_mps` slower (the
+    gap to a slower follower only grows; the minimum gap is still asked). Always 1 when the fade
+    is 0."""
+    fade = cp.safe_gap_rear_fade_mps
+    if fade <= 0:
+        return 1.0
+    return min(max(1.0 + (v_rear - v_ego) / fade, 0.0), 1.0)
+
+
+@njit(cache=True)
 def is_safe(nb, v_ego, cp, committed=False):
-    """Safe to be in each lane now: gaps above a time gap, and the closing speeds can be absorbed
-    (the ego brakes at most b_safe behind the new leader, the new follower likewise).
+    """Safe to be in each lane now: gaps above a time gap (behind: less for a slower follower,
+    `_rear_time_gap_share`), and the closing speeds can be absorbed (the ego brakes at most b_safe
+    behind the new leader, the new follower likewise).
 
     committed: for a change under way, the front time gap is not asked for (the ego's own braking
     for its new leader restores it; asking for it would abort every change that accelerates)."""
@@ -130,7 +143,8 @@ def is_safe(nb, v_ego, cp, committed=False):
     for j in range(safe.shape[0]):
         gap_f, gap_r = nb.gap_front[j], nb.gap_rear[j]
         front_ok = gap_f >= g0 + (0.0 if committed else cp.safe_gap_front_s * v_ego)
-        rear_ok = gap_r >= g0 + cp.safe_gap_rear_s * nb.v_rear[j]
+        rear_ok = gap_r >= g0 + _rear_time_gap_share(nb.v_rear[j], v_ego, cp) * (
+            cp.safe_gap_rear_s * nb.v_rear[j])
         closing_f = v_ego - nb.v_front[j] if math.isfinite(gap_f) else 0.0
         closing_r = nb.v_rear[j] - v_ego if math.isfinite(gap_r) else 0.0
         absorb_f = closing_f <= 0 or closing_f**2 / (2 * max(gap_f - g0, 0.1)) <= cp.b_safe_mps2

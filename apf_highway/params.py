@@ -139,6 +139,9 @@ class ControllerParams(_Validated):
     lookahead_m: float = _p(80.0, 0.0, strict=True, doc="free-space horizon per lane [m]")
     safe_gap_front_s: float = _p(0.8, 0.0, doc="lane change: min time gap to new leader [s]")
     safe_gap_rear_s: float = _p(0.5, 0.0, doc="lane change: min time gap to new follower [s]")
+    safe_gap_rear_fade_mps: float = _p(
+        2.0, 0.0, doc="lane change: the rear time gap fades out linearly for a new follower up to "
+                      "this much slower than the ego (its gap only grows); 0 = always asked [m/s]")
     safe_gap_min_m: float = _p(4.0, 0.0, doc="lane change: min bumper gap either side [m]")
     b_safe_mps2: float = _p(3.0, 0.0, strict=True,
                             doc="lane change: max braking imposed on the new follower [m/s^2]")

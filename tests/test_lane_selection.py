@@ -85,3 +85,21 @@ def test_gap_seeking_caps_speed_behind_a_car_beside_when_a_free_lane_lies_beyond
     choice = LaneSelector(ControllerParams(), FIELD).update(
         scene(cars, ego_lane=2, ego_speed=20.0), np.zeros(3), t=0.0)
     assert choice == (2, np.inf)
+
+
+@pytest.mark.parametrize("fade, share", [(0.0, 1.0), (4.0, 0.5), (2.0, 0.0), (1.0, 0.0)])
+def test_rear_time_gap_fades_for_a_slower_follower(fade, share):
+    params = ControllerParams(safe_gap_rear_fade_mps=fade)
+    asked = params.safe_gap_min_m + share * params.safe_gap_rear_s * 23.0  # follower at 23 m/s
+    for gap in (asked - 0.2, asked + 0.2):  # bumper gaps just short of and just past the ask
+        nb = lane_neighbours(scene([(0, -(gap + FIELD.length_m), 23.0)]), FIELD)
+        assert is_safe(nb, 25.0, params.values)[0] == (gap > asked)
+
+
+@pytest.mark.parametrize("fade", [0.0, 2.0, 8.0])
+def test_rear_fade_never_relaxes_a_faster_or_too_close_follower(fade):
+    params = ControllerParams(safe_gap_rear_fade_mps=fade)
+    faster = lane_neighbours(scene([(0, -15.0, 27.0)]), FIELD)  # 10 m back, 2 m/s faster
+    assert not is_safe(faster, 25.0, params.values)[0]  # 4 m + 0.5 s x 27 m/s = 17.5 m asked
+    close = lane_neighbours(scene([(0, -8.0, 15.0)]), FIELD)  # 3 m back, 10 m/s slower
+    assert not is_safe(close, 25.0, params.values)[0]  # under the 4 m minimum gap
