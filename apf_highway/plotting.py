@@ -14,6 +14,7 @@ import numpy as np  # noqa: E402
 
 COLOURS = {"circular": "tab:gray", "centred-ellipse": "tab:blue", "focal-obstacle": "tab:orange",
            "focal-relative": "tab:red", "idm-mobil": "tab:green"}
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
 def close(fig) -> None:
@@ -51,20 +52,25 @@ def collision_and_speed(summary: list[dict]):
 
 
 def speed_vs_safety(summary: list[dict]):
-    """Mean speed against collision rate, one point per group."""
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    """Mean speed against collision rate, one point per group: colour by controller, marker by
+    condition (env, density, params), named in a legend beside the axes (labels written at the
+    points overlapped where groups lie close)."""
+    fig, ax = plt.subplots(figsize=(9.0, 4.5))
+    markers = {}
     for s in summary:
+        condition = (s["env"], s["density"], s["params"])
+        marker = markers.setdefault(condition, MARKERS[len(markers) % len(MARKERS)])
         ax.errorbar(100 * s["collision_rate"], s["mean_speed_mps"],
                     xerr=[[max(100 * (s["collision_rate"] - s["collision_ci_low"]), 0)],
                           [max(100 * (s["collision_ci_high"] - s["collision_rate"]), 0)]],
                     yerr=[[max(s["mean_speed_mps"] - s["mean_speed_ci_low"], 0)],
                           [max(s["mean_speed_ci_high"] - s["mean_speed_mps"], 0)]],
-                    fmt="o", color=COLOURS.get(s["controller"], "k"), capsize=3)
-        ax.annotate(_label(s), (100 * s["collision_rate"], s["mean_speed_mps"]), fontsize=7,
-                    xytext=(4, 3), textcoords="offset points")
-    ax.set_xlabel("collision rate [%]")
-    ax.set_ylabel("mean forward speed [m/s]")
+                    fmt=marker, color=COLOURS.get(s["controller"], "k"), capsize=3,
+                    label=_label(s))
+    ax.set_xlabel("collision rate [%] (Wilson 95 %)")
+    ax.set_ylabel("mean forward speed [m/s] (95 %)")
     ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
     fig.tight_layout()
     return fig
 
