@@ -8,12 +8,13 @@ step the selector scores the ego's lane and its neighbours by
 where free_speed_k is the speed the lane's leader allows within `lookahead_m` and U_k the total
 obstacle potential at the lane centre beside the ego (the shape-dependent part: a field that
 reaches further back makes the ego leave earlier). The ego moves to an adjacent lane only when that
-lane is better by `lane_gain_mps` and safe ahead and behind, and aborts a change that turns unsafe.
+lane is better by `lane_gain_mps` and safe ahead and behind (behind, a slower follower is asked for
+less of the time gap), and aborts a change that turns unsafe.
 
 Emergency (on by default): when braking at the limit cannot stop the ego short of the car ahead,
 the neighbour lane with the most room that is safe for a change under way is taken at once.
 
-Gap seeking (off by default: on the tuning seeds it bought 0.13 m/s for 58 % more jerk, see the
+Gap seeking (off by default: on the tuning seeds it bought 0.20 m/s for 46 % more jerk, see the
 README): a neighbour lane also counts as the route to the lanes beyond it (their free speed less
 `lane_gain_mps` per extra lane), and when the better neighbour lane is unsafe only because its car
 beside or just ahead of the ego leaves too short a front gap (and the lane is clear far enough
@@ -130,26 +131,42 @@ def _rear_time_gap_share(v_rear, v_ego, cp):
     return min(max(1.0 + (v_rear - v_ego) / fade, 0.0), 1.0)
 
 
+# The lane-change checks of `safety_checks`, columns of its answer.
+FRONT_GAP, REAR_GAP, FRONT_CLOSING, REAR_CLOSING = range(4)
+
+
 @njit(cache=True)
-def is_safe(nb, v_ego, cp, committed=False):
-    """Safe to be in each lane now: gaps above a time gap (behind: less for a slower follower,
-    `_rear_time_gap_share`), and the closing speeds can be absorbed (the ego brakes at most b_safe
-    behind the new leader, the new follower likewise).
+def safety_checks(nb, v_ego, cp, committed=False):
+    """(k, 4) booleans, each lane's lane-change checks: FRONT_GAP, REAR_GAP (the gaps above a
+    time gap; behind, less for a slower follower: `_rear_time_gap_share`), FRONT_CLOSING,
+    REAR_CLOSING (the closing speeds can be absorbed: the ego brakes at most b_safe behind the
+    new leader, the new follower likewise).
 
     committed: for a change under way, the front time gap is not asked for (the ego's own braking
     for its new leader restores it; asking for it would abort every change that accelerates)."""
     g0 = cp.safe_gap_min_m
-    safe = np.empty(nb.gap_front.shape[0], dtype=np.bool_)
-    for j in range(safe.shape[0]):
+    checks = np.empty((nb.gap_front.shape[0], 4), dtype=np.bool_)
+    for j in range(checks.shape[0]):
         gap_f, gap_r = nb.gap_front[j], nb.gap_rear[j]
-        front_ok = gap_f >= g0 + (0.0 if committed else cp.safe_gap_front_s * v_ego)
-        rear_ok = gap_r >= g0 + _rear_time_gap_share(nb.v_rear[j], v_ego, cp) * (
+        checks[j, FRONT_GAP] = gap_f >= g0 + (0.0 if committed else cp.safe_gap_front_s * v_ego)
+        checks[j, REAR_GAP] = gap_r >= g0 + _rear_time_gap_share(nb.v_rear[j], v_ego, cp) * (
             cp.safe_gap_rear_s * nb.v_rear[j])
         closing_f = v_ego - nb.v_front[j] if math.isfinite(gap_f) else 0.0
         closing_r = nb.v_rear[j] - v_ego if math.isfinite(gap_r) else 0.0
-        absorb_f = closing_f <= 0 or closing_f**2 / (2 * max(gap_f - g0, 0.1)) <= cp.b_safe_mps2
-        absorb_r = closing_r <= 0 or closing_r**2 / (2 * max(gap_r - g0, 0.1)) <= cp.b_safe_mps2
-        safe[j] = front_ok and rear_ok and absorb_f and absorb_r
+        checks[j, FRONT_CLOSING] = closing_f <= 0 or (
+            closing_f**2 / (2 * max(gap_f - g0, 0.1)) <= cp.b_safe_mps2)
+        checks[j, REAR_CLOSING] = closing_r <= 0 or (
+            closing_r**2 / (2 * max(gap_r - g0, 0.1)) <= cp.b_safe_mps2)
+    return checks
+
+
+@njit(cache=True)
+def is_safe(nb, v_ego, cp, committed=False):
+    """Safe to be in each lane now (k,): every check of `safety_checks` passes."""
+    checks = safety_checks(nb, v_ego, cp, committed)
+    safe = np.empty(checks.shape[0], dtype=np.bool_)
+    for j in range(checks.shape[0]):
+        safe[j] = checks[j].all()
     return safe
 
 

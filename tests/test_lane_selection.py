@@ -103,3 +103,32 @@ def test_rear_fade_never_relaxes_a_faster_or_too_close_follower(fade):
     assert not is_safe(faster, 25.0, params.values)[0]  # 4 m + 0.5 s x 27 m/s = 17.5 m asked
     close = lane_neighbours(scene([(0, -8.0, 15.0)]), FIELD)  # 3 m back, 10 m/s slower
     assert not is_safe(close, 25.0, params.values)[0]  # under the 4 m minimum gap
+
+
+def _slow_steps():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "experiments" / "slow_steps.py"
+    spec = importlib.util.spec_from_file_location("slow_steps", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_slow_steps_names_what_keeps_the_ego_from_a_better_lane():
+    slow_steps, params = _slow_steps(), Params()
+    leader = (1, 15.0, 20.0)  # ego lane: a 20 m/s car 10 m ahead
+    assert slow_steps.classify(scene([leader, (0, 15.0, 20.0), (2, 15.0, 20.0)]), 1, params) == (
+        "no better neighbour")
+    assert slow_steps.classify(scene([leader, (0, 15.0, 20.0), (2, 15.0, 20.0)], lanes=4), 1,
+                               params) == "no better neighbour, a better lane two away"
+    refused = slow_steps.classify(scene([leader, (2, 15.0, 20.0), (0, -8.0, 23.0)]), 1, params)
+    assert refused == "better neighbour refused: rear gap (slower follower)"  # 3 m back
+    assert slow_steps.classify(scene([leader, (2, 15.0, 20.0)]), 0, params) == (
+        "better neighbour safe: changing lanes")
+
+
+def test_slow_steps_refuses_bad_input_in_one_line(capsys):
+    assert _slow_steps().main(["--seeds", "5:5"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
