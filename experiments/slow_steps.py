@@ -112,9 +112,9 @@ def main(argv=None) -> int:
         results = list(pool.map(episode, jobs))
     total = sum((c for c, _ in results), collections.Counter())
     slow = sum(total.values())
-    steps_speed = [v for _, v in results]
+    episode_speeds = [v for _, v in results]
     print(f"{args.controller}, highway-v0 density {args.density:g}, seeds {args.seeds}: mean "
-          f"speed {np.mean(steps_speed):.2f} m/s; {slow} steps below {args.below:g} m/s")
+          f"speed {np.mean(episode_speeds):.2f} m/s; {slow} steps below {args.below:g} m/s")
     for name, n in total.most_common():
         print(f"  {100 * n / max(slow, 1):5.1f} %  {name}")
     return 0
