@@ -131,13 +131,13 @@ def _rear_time_gap_share(v_rear, v_ego, cp):
     return min(max(1.0 + (v_rear - v_ego) / fade, 0.0), 1.0)
 
 
-# The lane-change checks of `safety_checks`, columns of its answer.
+# The lane-change checks, in the order `lane_checks` returns them.
 FRONT_GAP, REAR_GAP, FRONT_CLOSING, REAR_CLOSING = range(4)
 
 
 @njit(cache=True)
-def safety_checks(nb, v_ego, cp, committed=False):
-    """(k, 4) booleans, each lane's lane-change checks: FRONT_GAP, REAR_GAP (the gaps above a
+def lane_checks(nb, j, v_ego, cp, committed=False):
+    """Lane j's lane-change checks, a tuple of 4 booleans: FRONT_GAP, REAR_GAP (the gaps above a
     time gap; behind, less for a slower follower: `_rear_time_gap_share`), FRONT_CLOSING,
     REAR_CLOSING (the closing speeds can be absorbed: the ego brakes at most b_safe behind the
     new leader, the new follower likewise).
@@ -145,28 +145,25 @@ def safety_checks(nb, v_ego, cp, committed=False):
     committed: for a change under way, the front time gap is not asked for (the ego's own braking
     for its new leader restores it; asking for it would abort every change that accelerates)."""
     g0 = cp.safe_gap_min_m
-    checks = np.empty((nb.gap_front.shape[0], 4), dtype=np.bool_)
-    for j in range(checks.shape[0]):
-        gap_f, gap_r = nb.gap_front[j], nb.gap_rear[j]
-        checks[j, FRONT_GAP] = gap_f >= g0 + (0.0 if committed else cp.safe_gap_front_s * v_ego)
-        checks[j, REAR_GAP] = gap_r >= g0 + _rear_time_gap_share(nb.v_rear[j], v_ego, cp) * (
-            cp.safe_gap_rear_s * nb.v_rear[j])
-        closing_f = v_ego - nb.v_front[j] if math.isfinite(gap_f) else 0.0
-        closing_r = nb.v_rear[j] - v_ego if math.isfinite(gap_r) else 0.0
-        checks[j, FRONT_CLOSING] = closing_f <= 0 or (
-            closing_f**2 / (2 * max(gap_f - g0, 0.1)) <= cp.b_safe_mps2)
-        checks[j, REAR_CLOSING] = closing_r <= 0 or (
-            closing_r**2 / (2 * max(gap_r - g0, 0.1)) <= cp.b_safe_mps2)
-    return checks
+    gap_f, gap_r = nb.gap_front[j], nb.gap_rear[j]
+    front_gap = gap_f >= g0 + (0.0 if committed else cp.safe_gap_front_s * v_ego)
+    rear_gap = gap_r >= g0 + _rear_time_gap_share(nb.v_rear[j], v_ego, cp) * (
+        cp.safe_gap_rear_s * nb.v_rear[j])
+    closing_f = v_ego - nb.v_front[j] if math.isfinite(gap_f) else 0.0
+    closing_r = nb.v_rear[j] - v_ego if math.isfinite(gap_r) else 0.0
+    front_closing = closing_f <= 0 or closing_f**2 / (2 * max(gap_f - g0, 0.1)) <= cp.b_safe_mps2
+    rear_closing = closing_r <= 0 or closing_r**2 / (2 * max(gap_r - g0, 0.1)) <= cp.b_safe_mps2
+    return front_gap, rear_gap, front_closing, rear_closing
 
 
 @njit(cache=True)
 def is_safe(nb, v_ego, cp, committed=False):
-    """Safe to be in each lane now (k,): every check of `safety_checks` passes."""
-    checks = safety_checks(nb, v_ego, cp, committed)
-    safe = np.empty(checks.shape[0], dtype=np.bool_)
-    for j in range(checks.shape[0]):
-        safe[j] = checks[j].all()
+    """Safe to be in each lane now (k,): every check of `lane_checks` passes."""
+    safe = np.empty(nb.gap_front.shape[0], dtype=np.bool_)
+    for j in range(safe.shape[0]):
+        front_gap, rear_gap, front_closing, rear_closing = lane_checks(nb, j, v_ego, cp,
+                                                                       committed)
+        safe[j] = front_gap and rear_gap and front_closing and rear_closing
     return safe
 
 

@@ -8,7 +8,7 @@ A neighbour lane is "better" when its free speed (`lane_selection.free_speed`) b
 lane by `controller.lane_gain_mps`. Each slow step falls in one class:
 - no better neighbour, with or without a better lane two lanes away (the route through a busy
   neighbour lane that gap seeking is for);
-- a better neighbour refused by the lane-change checks (`lane_selection.safety_checks`: the front
+- a better neighbour refused by the lane-change checks (`lane_selection.lane_checks`: the front
   or the rear gap, told apart by whether the follower is slower than the ego, or the braking a
   closing car would need), every failing check named;
 - a better neighbour that is safe, but the ego is changing lanes, in its cooldown, or the lane
@@ -35,8 +35,8 @@ from apf_highway.lane_selection import (
     REAR_CLOSING,
     REAR_GAP,
     free_speed,
+    lane_checks,
     lane_neighbours,
-    safety_checks,
 )
 from apf_highway.params import Params, parse_assignment
 
@@ -58,7 +58,7 @@ def classify(scene, target, params) -> str:
                   for k in (here - 2, here + 2))
         return "no better neighbour" + (", a better lane two away" if far else "")
     best = max(better, key=lambda k: free[k])
-    checks = safety_checks(nb, v_ego, cp.values)[best]
+    checks = lane_checks(nb, best, v_ego, cp.values)
     failed = [name + (" (slower follower)" if code == REAR_GAP and nb.v_rear[best] < v_ego
                       else "") for code, name in CHECK_NAMES.items() if not checks[code]]
     if failed:

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from apf_highway import fields
 from apf_highway.controller import path_terms
 from apf_highway.lane_frame import to_lane_frame
-from apf_highway.lane_selection import Neighbours, free_speed, is_safe, safety_checks
+from apf_highway.lane_selection import Neighbours, free_speed, is_safe, lane_checks
 from apf_highway.params import ControllerParams, FieldParams
 from apf_highway.scene import observation_frame, read_observation
 
@@ -103,7 +103,8 @@ def test_lane_safety_and_free_speed_by_hand():
     # lane 1: 12 m < 4 + 0.8 x 25; lane 2: closing 15 m/s on 8 m of room; lane 3: 3 m behind.
     np.testing.assert_array_equal(is_safe(nb, 25.0, cp), [True, False, False, False])
     np.testing.assert_array_equal(is_safe(nb, 25.0, cp, True), [True, True, False, False])
-    checks = safety_checks(nb, 25.0, cp)  # columns FRONT_GAP, REAR_GAP, FRONT_CLOSING, REAR_CLOSING
+    # per lane: FRONT_GAP, REAR_GAP, FRONT_CLOSING, REAR_CLOSING
+    checks = [lane_checks(nb, j, 25.0, cp) for j in range(4)]
     np.testing.assert_array_equal(checks, [[True, True, True, True], [False, True, True, True],
                                            [False, True, False, True], [True, False, True, True]])
     np.testing.assert_allclose(free_speed(nb, 30.0, cp), [30.0, 27.0, 12.0, 30.0])
