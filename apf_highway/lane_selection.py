@@ -9,7 +9,7 @@ where free_speed_k is the speed the lane's leader allows within `lookahead_m` an
 obstacle potential at the lane centre beside the ego (the shape-dependent part: a field that
 reaches further back makes the ego leave earlier). The ego moves to an adjacent lane only when that
 lane is better by `lane_gain_mps` and safe ahead and behind (behind, a slower follower is asked for
-less of the time gap), and aborts a change that turns unsafe.
+less of the time gap; ahead, optionally, a faster leader), and aborts a change that turns unsafe.
 
 Emergency (on by default): when braking at the limit cannot stop the ego short of the car ahead,
 the neighbour lane with the most room that is safe for a change under way is taken at once.
@@ -19,7 +19,8 @@ README): a neighbour lane also counts as the route to the lanes beyond it (their
 `lane_gain_mps` per extra lane), and when the better neighbour lane is unsafe only because its car
 beside or just ahead of the ego leaves too short a front gap (and the lane is clear far enough
 behind), the ego's speed is capped at that car's speed less `seek_dv_mps`, so it drops back into
-the gap behind it instead of riding alongside.
+the gap behind it instead of riding alongside (optionally only once the seek has lasted
+`seek_patience_s`).
 
 The functions are compiled (numba): the controller runs them inside its compiled step. `cp` is
 `ControllerParams.values`; lanes are positions in the ego road's lanes (`Scene.lanes`).
@@ -108,27 +109,43 @@ def route_value(free, current, penalty_mps):
 
 
 @njit(cache=True)
+def _time_gap_share(closing, fade):
+    """Share of a lane-change time gap asked of a car whose gap to the ego closes at `closing`
+    [m/s] (negative: it opens): 1 for a gap that closes or holds, falling linearly to 0 for one
+    opening at `fade` [m/s] (an opening gap only grows; the minimum gap is still asked). Always 1
+    when fade is 0."""
+    if fade <= 0:
+        return 1.0
+    return min(max(1.0 + closing / fade, 0.0), 1.0)
+
+
+@njit(cache=True)
 def seek_speed(nb, k, v_ego, cp):
     """Speed cap [m/s] that opens a gap behind lane k's leader, or inf when dropping back would
-    not make lane k safe (its front gap is fine, or it lacks room behind for the drop)."""
-    shortfall = cp.safe_gap_min_m + cp.safe_gap_front_s * v_ego - nb.gap_front[k]
+    not make lane k safe (its front gap is fine, or it lacks room behind for the drop). The gaps
+    asked are those of `lane_checks`."""
+    front_asked, rear_asked, _, _ = gaps_asked(nb, k, v_ego, cp)
+    shortfall = front_asked - nb.gap_front[k]
     if not math.isfinite(nb.gap_front[k]) or shortfall <= 0:
         return np.inf
-    if nb.gap_rear[k] - shortfall < cp.safe_gap_min_m + cp.safe_gap_rear_s * nb.v_rear[k]:
+    if nb.gap_rear[k] - shortfall < rear_asked:
         return np.inf
     return max(nb.v_front[k] - cp.seek_dv_mps, 0.0)
 
 
 @njit(cache=True)
-def _rear_time_gap_share(v_rear, v_ego, cp):
-    """Share of the rear time gap asked of a new follower at v_rear [m/s]: 1 for a follower as
-    fast as the ego or faster, falling linearly to 0 for one `safe_gap_rear_fade_mps` slower (the
-    gap to a slower follower only grows; the minimum gap is still asked). Always 1 when the fade
-    is 0."""
-    fade = cp.safe_gap_rear_fade_mps
-    if fade <= 0:
-        return 1.0
-    return min(max(1.0 + (v_rear - v_ego) / fade, 0.0), 1.0)
+def gaps_asked(nb, j, v_ego, cp, committed=False):
+    """The bumper gaps [m] a change into lane j asks ahead and behind, and the speeds [m/s] at
+    which those gaps close (0 with no car). Each is `safe_gap_min_m` plus a time gap (ahead
+    `safe_gap_front_s` x v_ego, none for a change under way; behind `safe_gap_rear_s` x the
+    follower's speed) that fades for a car the ego pulls away from (`_time_gap_share`)."""
+    closing_f = v_ego - nb.v_front[j] if math.isfinite(nb.gap_front[j]) else 0.0
+    closing_r = nb.v_rear[j] - v_ego if math.isfinite(nb.gap_rear[j]) else 0.0
+    front_share = 0.0 if committed else _time_gap_share(closing_f, cp.safe_gap_front_fade_mps)
+    front = cp.safe_gap_min_m + front_share * cp.safe_gap_front_s * v_ego
+    rear = cp.safe_gap_min_m + _time_gap_share(closing_r, cp.safe_gap_rear_fade_mps) * (
+        cp.safe_gap_rear_s * nb.v_rear[j])
+    return front, rear, closing_f, closing_r
 
 
 # The lane-change checks, in the order `lane_checks` returns them.
@@ -137,20 +154,16 @@ FRONT_GAP, REAR_GAP, FRONT_CLOSING, REAR_CLOSING = range(4)
 
 @njit(cache=True)
 def lane_checks(nb, j, v_ego, cp, committed=False):
-    """Lane j's lane-change checks, a tuple of 4 booleans: FRONT_GAP, REAR_GAP (the gaps above a
-    time gap; behind, less for a slower follower: `_rear_time_gap_share`), FRONT_CLOSING,
-    REAR_CLOSING (the closing speeds can be absorbed: the ego brakes at most b_safe behind the
-    new leader, the new follower likewise).
+    """Lane j's lane-change checks, a tuple of 4 booleans: FRONT_GAP, REAR_GAP (the gaps at least
+    `gaps_asked`), FRONT_CLOSING, REAR_CLOSING (the closing speeds can be absorbed: the ego brakes
+    at most b_safe behind the new leader, the new follower likewise).
 
     committed: for a change under way, the front time gap is not asked for (the ego's own braking
     for its new leader restores it; asking for it would abort every change that accelerates)."""
     g0 = cp.safe_gap_min_m
     gap_f, gap_r = nb.gap_front[j], nb.gap_rear[j]
-    front_gap = gap_f >= g0 + (0.0 if committed else cp.safe_gap_front_s * v_ego)
-    rear_gap = gap_r >= g0 + _rear_time_gap_share(nb.v_rear[j], v_ego, cp) * (
-        cp.safe_gap_rear_s * nb.v_rear[j])
-    closing_f = v_ego - nb.v_front[j] if math.isfinite(gap_f) else 0.0
-    closing_r = nb.v_rear[j] - v_ego if math.isfinite(gap_r) else 0.0
+    front_asked, rear_asked, closing_f, closing_r = gaps_asked(nb, j, v_ego, cp, committed)
+    front_gap, rear_gap = gap_f >= front_asked, gap_r >= rear_asked
     front_closing = closing_f <= 0 or closing_f**2 / (2 * max(gap_f - g0, 0.1)) <= cp.b_safe_mps2
     rear_closing = closing_r <= 0 or closing_r**2 / (2 * max(gap_r - g0, 0.1)) <= cp.b_safe_mps2
     return front_gap, rear_gap, front_closing, rear_closing
@@ -249,8 +262,9 @@ def _seek(state, current, nb, value, v_ego, seeking, t, cp):
     into the gap behind, changing as soon as that lane is safe. Seeking starts when the ego's
     lane is slow by its free speed, and goes on while the route beats the ego's leader's speed
     (the gap the ego opens while dropping back raises its free speed, not its leader's), for at
-    most `seek_timeout_s`; after it ends, one step passes before a new start. Returns the
-    speed cap [m/s] (inf when not seeking)."""
+    most `seek_timeout_s`; after it ends, one step passes before a new start. The ego drops back
+    only once a seek has lasted `seek_patience_s` (most blocks clear by themselves: the car
+    beside is passed or pulls away). Returns the speed cap [m/s] (inf when not dropping back)."""
     if seeking >= 0:
         keep = value[seeking] > min(nb.v_front[current], cp.v_des_mps) + cp.lane_gain_mps
         if not keep or t - state[SEEK_SINCE] > cp.seek_timeout_s:
@@ -264,7 +278,9 @@ def _seek(state, current, nb, value, v_ego, seeking, t, cp):
         if seeking >= 0:
             state[SEEK_SINCE] = t
     state[SEEKING] = seeking
-    return np.inf if seeking < 0 else seek_speed(nb, seeking, v_ego, cp)
+    if seeking < 0 or t - state[SEEK_SINCE] < cp.seek_patience_s:
+        return np.inf
+    return seek_speed(nb, seeking, v_ego, cp)
 
 
 class LaneSelector:

@@ -138,6 +138,9 @@ class ControllerParams(_Validated):
     lane_potential_gain: float = _p(3.0, 0.0, doc="lane cost per unit of potential [m/s]")
     lookahead_m: float = _p(80.0, 0.0, strict=True, doc="free-space horizon per lane [m]")
     safe_gap_front_s: float = _p(0.8, 0.0, doc="lane change: min time gap to new leader [s]")
+    safe_gap_front_fade_mps: float = _p(
+        0.0, 0.0, doc="lane change: the front time gap fades out linearly for a new leader up to "
+                      "this much faster than the ego (its gap only grows); 0 = always asked [m/s]")
     safe_gap_rear_s: float = _p(0.5, 0.0, doc="lane change: min time gap to new follower [s]")
     safe_gap_rear_fade_mps: float = _p(
         2.0, 0.0, doc="lane change: the rear time gap fades out linearly for a new follower up to "
@@ -150,6 +153,8 @@ class ControllerParams(_Validated):
     seek_dv_mps: float = _p(3.0, 0.0, strict=True,
                             doc="gap seeking: drop back this much below the blocking car [m/s]")
     seek_timeout_s: float = _p(8.0, 0.0, doc="gap seeking: give up on one lane after [s]")
+    seek_patience_s: float = _p(
+        0.0, 0.0, doc="gap seeking: drop back only once a seek has lasted this long [s]")
     lane_change_cooldown_s: float = _p(3.0, 0.0, doc="min time between lane changes [s]")
     brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
     brake_engage_mps2: float = _p(1.0, 0.0, doc="braking authority engages above this need [m/s^2]")

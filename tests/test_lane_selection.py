@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from apf_highway.lane_selection import (
+    SEEKING,
     LaneSelector,
     is_safe,
     lane_neighbours,
@@ -87,6 +88,23 @@ def test_gap_seeking_caps_speed_behind_a_car_beside_when_a_free_lane_lies_beyond
     assert choice == (2, np.inf)
 
 
+def test_gap_seeking_drops_back_only_after_its_patience_also_after_a_timeout():
+    params = Params().with_overrides({"controller.gap_seek": True, "controller.seek_patience_s": 3,
+                                      "controller.seek_timeout_s": 8}).controller
+    cars = [(2, 15.0, 20.0), (1, 1.0, 20.5)]  # as above: a free lane beyond a car beside
+    blocked = scene(cars, ego_lane=2, ego_speed=20.0)
+    selector = LaneSelector(params, FIELD)
+    caps = {t: selector.update(blocked, np.zeros(3), t=t).speed_cap_mps
+            for t in (0.0, 2.9, 3.0, 8.0, 8.1, 8.2, 11.1, 11.2)}
+    drop = pytest.approx(20.5 - params.seek_dv_mps)
+    assert caps[0.0] == caps[2.9] == np.inf  # seeking since 0 s, not yet dropping back
+    assert caps[3.0] == drop and caps[8.0] == drop
+    assert caps[8.1] == np.inf  # timed out; a new seek starts at 8.2 s and waits again
+    assert caps[8.2] == caps[11.1] == np.inf
+    assert caps[11.2] == drop
+    assert selector.state[SEEKING] == 1
+
+
 @pytest.mark.parametrize("fade, share", [(0.0, 1.0), (4.0, 0.5), (2.0, 0.0), (1.0, 0.0)])
 def test_rear_time_gap_fades_for_a_slower_follower(fade, share):
     params = ControllerParams(safe_gap_rear_fade_mps=fade)
@@ -102,6 +120,24 @@ def test_rear_fade_never_relaxes_a_faster_or_too_close_follower(fade):
     faster = lane_neighbours(scene([(0, -15.0, 27.0)]), FIELD)  # 10 m back, 2 m/s faster
     assert not is_safe(faster, 25.0, params.values)[0]  # 4 m + 0.5 s x 27 m/s = 17.5 m asked
     close = lane_neighbours(scene([(0, -8.0, 15.0)]), FIELD)  # 3 m back, 10 m/s slower
+    assert not is_safe(close, 25.0, params.values)[0]  # under the 4 m minimum gap
+
+
+@pytest.mark.parametrize("fade, share", [(0.0, 1.0), (4.0, 0.5), (2.0, 0.0), (1.0, 0.0)])
+def test_front_time_gap_fades_for_a_faster_leader(fade, share):
+    params = ControllerParams(safe_gap_front_fade_mps=fade)
+    asked = params.safe_gap_min_m + share * params.safe_gap_front_s * 25.0  # ego at 25 m/s
+    for gap in (asked - 0.2, asked + 0.2):  # leader at 27 m/s, just short of and past the ask
+        nb = lane_neighbours(scene([(0, gap + FIELD.length_m, 27.0)]), FIELD)
+        assert is_safe(nb, 25.0, params.values)[0] == (gap > asked)
+
+
+@pytest.mark.parametrize("fade", [0.0, 2.0, 8.0])
+def test_front_fade_never_relaxes_a_slower_or_too_close_leader(fade):
+    params = ControllerParams(safe_gap_front_fade_mps=fade)
+    slower = lane_neighbours(scene([(0, 20.0, 24.0)]), FIELD)  # 15 m ahead, 1 m/s slower
+    assert not is_safe(slower, 25.0, params.values)[0]  # 4 m + 0.8 s x 25 m/s = 24 m asked
+    close = lane_neighbours(scene([(0, 8.0, 35.0)]), FIELD)  # 3 m ahead, 10 m/s faster
     assert not is_safe(close, 25.0, params.values)[0]  # under the 4 m minimum gap
 
 
