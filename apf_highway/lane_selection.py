@@ -14,8 +14,9 @@ less of the time gap; ahead, optionally, a faster leader), and aborts a change t
 Emergency (on by default): when braking at the limit cannot stop the ego short of the car ahead,
 the neighbour lane with the most room that is safe for a change under way is taken at once.
 
-Gap seeking (off by default: on the tuning seeds it bought 0.20 m/s for 46 % more jerk, see the
-README): a neighbour lane also counts as the route to the lanes beyond it (their free speed less
+Gap seeking (off by default: with the front-gap fade it is the one lever that moved the speed,
+0.4-1.9 m/s on the tuning seeds, for 30-100 % more jerk; see the README's "Known limits"): a
+neighbour lane also counts as the route to the lanes beyond it (their free speed less
 `lane_gain_mps` per extra lane), and when the better neighbour lane is unsafe only because its car
 beside or just ahead of the ego leaves too short a front gap (and the lane is clear far enough
 behind), the ego's speed is capped at that car's speed less `seek_dv_mps`, so it drops back into
