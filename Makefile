@@ -5,7 +5,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= results
 
-.PHONY: demo test test-all lint bench clean
+.PHONY: demo test test-fast test-all lint bench clean
 
 $(BIN)/apf-highway: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,10 @@ demo: $(BIN)/apf-highway
 test: $(BIN)/apf-highway
 	$(BIN)/ruff check apf_highway tests experiments
 	$(BIN)/python -m pytest -q
+
+# The fast tier: maths, CLI, staged scenes; no closed-loop episodes.
+test-fast: $(BIN)/apf-highway
+	$(BIN)/python -m pytest -q -m "not episode and not slow"
 
 test-all: $(BIN)/apf-highway
 	$(BIN)/python -m pytest -q -m ''

@@ -1,9 +1,4 @@
-"""APF highway driving with relative-velocity ellipses (see README.md)."""
+"""APF driving for highway-env with relative-velocity focal ellipses (see README.md).
 
-from pathlib import Path
-
-from apf_highway.compile_cache import discard_if_stale
-
-# Before any compiled module is imported: numba would otherwise reuse stale machine code of an
-# edited module inside another module's cache (see compile_cache).
-discard_if_stale(Path(__file__).parent)
+Nothing is imported here: `import apf_highway.errors` stays cheap and has no side effects.
+"""

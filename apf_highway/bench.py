@@ -22,8 +22,10 @@ from apf_highway.errors import UsageError
 from apf_highway.params import Params, normalise_overrides, split_key
 from apf_highway.store import ResultsStore, canonical_params
 
-EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "workers",
+EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "env", "workers",
                    "backend", "description")
+ENV_KEY_PREFIX = "env."
+"""Env config keys stand in a row's `params` as `env.KEY`, beside the parameter overrides."""
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,7 @@ class Experiment:
     densities: tuple[float | None, ...] = (None,)
     fixed: dict = field(default_factory=dict)
     sweep: dict = field(default_factory=dict)
+    env_config: dict = field(default_factory=dict)
     description: str = ""
 
     def grid(self) -> list[dict]:
@@ -45,24 +48,44 @@ class Experiment:
         return [{**self.fixed, **dict(zip(keys, c, strict=True))} for c in combos]
 
     def specs(self) -> Iterator[tuple[tuple, EpisodeSpec]]:
-        """(store key, spec) of every episode, in a stable order."""
-        from apf_highway.highway import default_config
+        """(store key, spec) of every episode, in a stable order. Each parameter combination is
+        validated (and its `Params` built) once, so an invalid one raises UsageError before any
+        episode is yielded."""
+        from apf_highway.highway import check_env_config, default_config
 
-        for env, density, overrides, controller, seed in itertools.product(
-                self.envs, self.densities, self.grid(), self.controllers, self.seeds):
-            overrides = normalise_overrides(overrides)
-            params = Params().with_overrides(overrides)
-            dens = density if density is not None else default_config(env).get(
-                "vehicles_density", 0.0)
-            key = (controller, env, float(dens), canonical_params(overrides), int(seed))
-            yield key, EpisodeSpec(env, controller, int(seed), density, params)
+        conditions = []
+        for env in self.envs:
+            env_config = check_env_config(env, self.env_config)
+            env_part = {f"{ENV_KEY_PREFIX}{k}": v for k, v in env_config.items()}
+            for density in self.densities:
+                dens = density if density is not None else default_config(env).get(
+                    "vehicles_density", 0.0)
+                for overrides in self.grid():
+                    overrides = normalise_overrides(overrides)
+                    params = Params().with_overrides(overrides)
+                    conditions.append((env, density, float(dens),
+                                       canonical_params({**overrides, **env_part}), params,
+                                       env_config))
+        for env, density, dens, key_params, params, env_config in conditions:
+            for controller, seed in itertools.product(self.controllers, self.seeds):
+                key = (controller, env, dens, key_params, int(seed))
+                yield key, EpisodeSpec(env, controller, int(seed), density, params, env_config)
 
     def fingerprint(self) -> str:
         """What makes two runs the same experiment: everything but the seeds (so a run can be
-        extended with more seeds in the same folder)."""
-        return json.dumps({"envs": self.envs, "controllers": self.controllers,
-                           "densities": self.densities, "fixed": self.fixed,
-                           "sweep": self.sweep}, sort_keys=True, default=str)
+        extended with more seeds in the same folder), with values normalised (`field.kv=0.2` is
+        `0.20`; no density is the env's default density)."""
+        from apf_highway.highway import check_env_config, default_config
+
+        densities = {env: [d if d is not None else float(default_config(env).get(
+            "vehicles_density", 0.0)) for d in self.densities] for env in self.envs}
+        return json.dumps({
+            "envs": sorted(self.envs), "controllers": sorted(self.controllers),
+            "densities": densities, "fixed": normalise_overrides(self.fixed),
+            "sweep": {k: sorted(normalise_overrides({k: v})[k] for v in vs)
+                      for k, vs in self.sweep.items()},
+            "env": {env: check_env_config(env, self.env_config) for env in self.envs},
+        }, sort_keys=True, default=str)
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -111,7 +134,7 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
         if unknown:
             raise UsageError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; valid: "
                              f"{', '.join(EXPERIMENT_KEYS)}")
-        for table in ("set", "sweep"):
+        for table in ("set", "sweep", "env"):
             if not isinstance(data.get(table, {}), dict):
                 raise UsageError(f"{path}: '{table}' must be a table of parameter = value(s), "
                                  f'e.g. [{table}] "field.kv" = 0.2')
@@ -138,7 +161,9 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
     for key, values in data.get("sweep", {}).items():
         split_key(key)
         sweep[key] = parse_values(key, values)
-    exp = replace(exp, fixed=fixed, sweep=sweep, description=data.get("description", ""))
+    env_config = {**data.get("env", {}), **(overrides.get("env") or {})}
+    exp = replace(exp, fixed=fixed, sweep=sweep, env_config=env_config,
+                  description=data.get("description", ""))
     _check_names(exp)
     return exp, {"workers": merged.get("workers"), "backend": merged.get("backend")}
 
@@ -233,14 +258,15 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
         raise UsageError(f"workers {workers!r} must be an integer >= 1")
     if backend not in ("local", "ray"):
         raise UsageError(f"backend {backend!r} is unknown; valid: local, ray")
+    specs = list(exp.specs())  # validates every combination before anything is written
+    fingerprint = exp.fingerprint()
     with ResultsStore(out / "results.sqlite") as store:
         previous = store.get_meta("experiment")
-        if previous is not None and previous != exp.fingerprint() and not force:
+        if previous is not None and previous != fingerprint and not force:
             raise UsageError(f"{out} holds results of a different experiment; use another --out "
                              "or --force to add to it")
-        store.set_meta("experiment", exp.fingerprint())
+        store.set_meta("experiment", fingerprint)
         done = store.done_keys()
-        specs = list(exp.specs())
         todo = [(k, s) for k, s in specs if k not in done]
         total = len(specs)
         progress = Progress(len(todo), stream=_Null() if quiet else sys.stderr)

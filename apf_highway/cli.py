@@ -41,13 +41,12 @@ def cmd_episode(args) -> int:
     if any("," in v for v in overrides.values()):
         raise UsageError("episode takes one value per --set key; sweeps belong to bench")
     spec = EpisodeSpec(args.env, args.controller, args.seed, args.density,
-                       Params().with_overrides(overrides))
+                       Params().with_overrides(overrides), _env_pairs(args.env_set))
     _check_episode_names(spec)
-    if args.seed < 0:
-        raise UsageError(f"--seed {args.seed} must be >= 0")
     if args.video:
-        from apf_highway.video import record_episode
+        from apf_highway.video import check_video_path, record_episode
 
+        check_video_path(Path(args.video))
         metrics, timing = record_episode(spec, Path(args.video), overlay=not args.no_overlay)
         metrics = {**metrics.to_dict(), **timing}
     else:
@@ -66,20 +65,24 @@ def cmd_episode(args) -> int:
 
 def _check_episode_names(spec) -> None:
     from apf_highway.episode import CONTROLLERS
-    from apf_highway.highway import ENVS
+    from apf_highway.highway import ENVS, check_env_config
 
     if spec.controller not in CONTROLLERS:
         raise UsageError(f"unknown controller {spec.controller!r}; valid: "
                          f"{', '.join(CONTROLLERS)}")
     if spec.env not in ENVS:
         raise UsageError(f"unknown env {spec.env!r}; valid: {', '.join(ENVS)}")
+    if spec.seed < 0:
+        raise UsageError(f"--seed {spec.seed} must be >= 0")
+    check_env_config(spec.env, spec.env_config)
 
 
 def cmd_bench(args) -> int:
     from apf_highway.bench import load_experiment, run_bench
 
     flags = {"envs": args.env, "controllers": args.controllers, "seeds": args.seeds,
-             "densities": args.density, "set": _sweep_pairs(args.set)}
+             "densities": args.density, "set": _sweep_pairs(args.set),
+             "env": _env_pairs(args.env_set) or None}
     exp, options = load_experiment(args.experiment, flags)
     workers = args.workers if args.workers is not None else options.get("workers")
     backend = args.backend or options.get("backend") or "local"
@@ -91,6 +94,21 @@ def cmd_bench(args) -> int:
     if summary.exists() and not args.quiet:
         print(summary.read_text(), end="")
     return 1 if result["failed"] else 0
+
+
+def _env_pairs(items: list[str] | None) -> dict[str, str]:
+    """`--env-set KEY=VALUE` items -> {key: value text}; a key given twice is an error."""
+    from apf_highway.params import parse_assignment
+
+    pairs: dict[str, str] = {}
+    for item in items or []:
+        if "=" not in item:
+            raise UsageError(f"--env-set {item!r} is not key=value (e.g. lanes_count=3)")
+        key, value = parse_assignment(item)
+        if key in pairs:
+            raise UsageError(f"--env-set {key} is given twice")
+        pairs[key] = value
+    return pairs
 
 
 def _sweep_pairs(items: list[str] | None) -> dict[str, str] | None:
@@ -116,7 +134,9 @@ def cmd_video(args) -> int:
 
     params = Params().with_overrides(_set_pairs(args.set))
     names = [c for c in args.controllers.split(",") if c]
-    specs = [EpisodeSpec(args.env, c, args.seed, args.density, params) for c in names]
+    env_config = _env_pairs(args.env_set)
+    specs = [EpisodeSpec(args.env, c, args.seed, args.density, params, env_config)
+             for c in names]
     for spec in specs:
         _check_episode_names(spec)
     for path, note in record_comparison(specs, Path(args.out), overlay=not args.no_overlay):
@@ -139,6 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
     ep.add_argument("--density", type=float, help="vehicles_density (highway envs)")
     ep.add_argument("--set", action="append", metavar="KEY=VALUE",
                     help="a parameter, e.g. field.kv=0.2 (repeatable)")
+    ep.add_argument("--env-set", action="append", metavar="KEY=VALUE",
+                    help="a highway-env config key, e.g. lanes_count=3 (repeatable)")
     ep.add_argument("--video", metavar="PATH", help="record to PATH (.mp4 or .gif)")
     ep.add_argument("--no-overlay", action="store_true", help="video without the field overlay")
     ep.add_argument("--json", action="store_true", help="one JSON object instead of a table")
@@ -154,6 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--density", action="append", help="vehicles_density (repeatable)")
     be.add_argument("--set", action="append", metavar="KEY=V1[,V2...]",
                     help="parameter; several values sweep over them (grid over keys)")
+    be.add_argument("--env-set", action="append", metavar="KEY=VALUE",
+                    help="a highway-env config key, e.g. lanes_count=3 (repeatable)")
     be.add_argument("--workers", type=int, help="local processes (default: number of cores)")
     be.add_argument("--backend", choices=("local", "ray"), help="default: local")
     be.add_argument("--ray-address", help="join this Ray cluster instead of a local instance")
@@ -163,7 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
     be.set_defaults(func=cmd_bench)
 
     pa = sub.add_parser("paper", help="reproduce the paper's Figures 2-6 with metrics",
-                        description="Run the point-robot scenarios of experiments/paper.toml.")
+                        description="Run the point-robot scenarios of the paper (packaged; "
+                                    "--experiment for your own file).")
     pa.add_argument("--experiment", help="scenario file (default: the packaged paper.toml)")
     pa.add_argument("--out", required=True)
     pa.set_defaults(func=cmd_paper)
@@ -176,6 +201,8 @@ def build_parser() -> argparse.ArgumentParser:
     vi.add_argument("--seed", type=int, default=1000)
     vi.add_argument("--density", type=float)
     vi.add_argument("--set", action="append", metavar="KEY=VALUE")
+    vi.add_argument("--env-set", action="append", metavar="KEY=VALUE",
+                    help="a highway-env config key, e.g. lanes_count=3 (repeatable)")
     vi.add_argument("--no-overlay", action="store_true")
     vi.add_argument("--out", required=True)
     vi.set_defaults(func=cmd_video)
@@ -188,8 +215,6 @@ def _interrupt(signum, _frame):
 
 def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _interrupt)  # a killed run stops like Ctrl-C: rows are kept
-    if os.environ.get("SDL_VIDEODRIVER", "dummy") == "dummy":  # 'dummy' renders black frames
-        os.environ["SDL_VIDEODRIVER"] = "offscreen"
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)

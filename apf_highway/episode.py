@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from apf_highway.controller import APFController
 from apf_highway.errors import UsageError
@@ -24,6 +24,8 @@ class EpisodeSpec:
     seed: int
     density: float | None = None
     params: Params = Params()
+    env_config: dict = field(default_factory=dict)
+    """Further highway-env config keys (`highway.check_env_config`)."""
 
 
 def make_driver(name: str, params: Params):
@@ -47,7 +49,7 @@ def run_episode(spec: EpisodeSpec, render: bool = False,
     from apf_highway.highway import make_env
 
     driver = make_driver(spec.controller, spec.params)
-    env = make_env(spec.env, density=spec.density, render=render)
+    env = make_env(spec.env, density=spec.density, render=render, env_config=spec.env_config)
     try:
         obs, _ = env.reset(seed=spec.seed)
         return drive(env, driver, obs, on_frame)

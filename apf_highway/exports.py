@@ -144,5 +144,4 @@ def write_exports(store, out: Path, experiment=None) -> list[dict]:
     if summary:
         for name, fig in plotting.bench_figures(summary, rows, experiment).items():
             atomic_save_figure(fig, out / name)
-            plotting.close(fig)
     return summary

@@ -1,4 +1,4 @@
-"""Obstacle fields: four shapes, one formulation (DESIGN.md section 2).
+"""Obstacle fields: four shapes, one formulation (docs/design.md, "The field model").
 
 Every shape is an ellipse-normalised distance `eta(r) >= 0`, `eta = 1` on the field boundary,
 with `r = p_ego - p_obs` in the lane frame [m]. All shapes share the repulsive potential
@@ -10,22 +10,27 @@ Shapes differ only in their geometry: a centred ellipse (circle when a = b) or a
 with the obstacle at a focus, its long piece along a reference velocity. Every function works on
 arrays of obstacles at once; leading dimensions broadcast (several ego positions x obstacles).
 
-`obstacle_terms` is the same maths compiled (numba) as a loop over obstacles, for the controller's
-per-step use: numpy's per-call overhead would cost it ~100 us a step. The vectorised functions
-stay the definition (the paper's point robot, plots and videos use them; tests assert agreement).
+`step.obstacle_terms` is the same maths compiled (numba) as a loop over obstacles, for the
+controller's per-step use: numpy's per-call overhead would cost it ~100 us a step. The vectorised
+functions here stay the definition (the paper's point robot, plots and videos use them; tests
+assert that the two agree).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from apf_highway.params import FieldParams
+from apf_highway.step import (
+    CENTRED_AXIS_MIN_SPEED_MPS,
+    FOCAL_AXIS_MIN_SPEED_MPS,
+    SHAPE_NAMES,
+    TINY_M,
+)
 
-SHAPES = ("circular", "centred-ellipse", "focal-obstacle", "focal-relative")
+SHAPES = SHAPE_NAMES
 SHAPE_CODES = {name: code for code, name in enumerate(SHAPES)}  # shape as the kernels take it
 
 
@@ -74,7 +79,8 @@ def geometry(shape: str, v_obs: np.ndarray, v_ego: np.ndarray, params: FieldPara
         else:
             a, b = np.full(n, params.centred_a_m), np.full(n, params.centred_b_m)
         speed = np.linalg.norm(v_obs, axis=1, keepdims=True)
-        axis = np.where(speed > 1e-9, v_obs / np.maximum(speed, 1e-9), [1.0, 0.0])
+        axis = np.where(speed > CENTRED_AXIS_MIN_SPEED_MPS,
+                        v_obs / np.maximum(speed, CENTRED_AXIS_MIN_SPEED_MPS), [1.0, 0.0])
         return Geometry(axis=axis, a=a, b=b, focal=False)
     if shape == "focal-obstacle":
         v = v_obs
@@ -86,7 +92,8 @@ def geometry(shape: str, v_obs: np.ndarray, v_ego: np.ndarray, params: FieldPara
     fade = speed**2 / (speed**2 + params.v_fade_mps**2)
     b = params.b_m
     a = b + (params.d_safe_m - b + params.kv * speed_poly(speed, params)) * fade
-    axis = np.where(speed[:, None] > 1e-12, v / np.maximum(speed, 1e-12)[:, None], [1.0, 0.0])
+    axis = np.where(speed[:, None] > FOCAL_AXIS_MIN_SPEED_MPS,
+                    v / np.maximum(speed, FOCAL_AXIS_MIN_SPEED_MPS)[:, None], [1.0, 0.0])
     return Geometry(axis=axis, a=a, b=np.full(n, b), focal=True)
 
 
@@ -102,7 +109,7 @@ def shape_eta(r: np.ndarray, geo: Geometry) -> tuple[np.ndarray, np.ndarray]:
         e = geo.eccentricity
         p = geo.b**2 / geo.a
         eta = (dist - e * np.sum(r * geo.axis, axis=-1)) / p
-        r_hat = r / np.maximum(dist, 1e-12)[..., None]
+        r_hat = r / np.maximum(dist, TINY_M)[..., None]
         grad = (r_hat - (e[..., None] * geo.axis)) / p[..., None]
         return eta, grad
     u = geo.axis
@@ -110,7 +117,7 @@ def shape_eta(r: np.ndarray, geo: Geometry) -> tuple[np.ndarray, np.ndarray]:
     qu = np.sum(r * u, axis=-1) / geo.a
     qn = np.sum(r * n, axis=-1) / geo.b
     eta = np.hypot(qu, qn)
-    safe = np.maximum(eta, 1e-12)[..., None]
+    safe = np.maximum(eta, TINY_M)[..., None]
     grad = ((qu / geo.a)[..., None] * u + (qn / geo.b)[..., None] * n) / safe
     return eta, grad
 
@@ -141,7 +148,7 @@ def buffer_eta(gap: np.ndarray, ego_speed_mps: float, params: FieldParams
     scale = np.array([a, params.buffer_d_m])
     q = gap / scale
     eta = np.linalg.norm(q, axis=-1)
-    grad = q / scale / np.maximum(eta, 1e-12)[..., None]
+    grad = q / scale / np.maximum(eta, TINY_M)[..., None]
     return eta, grad
 
 
@@ -193,81 +200,3 @@ def boundary(geo: Geometry, index: int, points: int = 360) -> np.ndarray:
         rho = (b**2 / a) / (1.0 - geo.eccentricity[index] * np.cos(theta))
         return rho[:, None] * (np.cos(theta)[:, None] * u + np.sin(theta)[:, None] * n)
     return a * np.cos(theta)[:, None] * u + b * np.sin(theta)[:, None] * n
-
-
-@njit(cache=True)
-def obstacle_terms(shape, s_ego, d_ego, lane_d, ego_v, obs_sd, obs_v, fp):
-    """Compiled: every obstacle's field at the ego (s_ego, d_ego) and at each lane centre
-    (s_ego, lane_d[k]) [m]. shape: `SHAPE_CODES` value; ego_v (2,), obs_sd, obs_v (n, 2) in the
-    lane frame; fp: `FieldParams.values`.
-
-    Returns eta (n,) and the total force F = sum k_rep phi(eta) grad eta (2,) at the ego, and the
-    total potential U = sum k_rep (1/eta - 1)^2 (k,) at each lane centre (`geometry` +
-    `obstacle_eta` + `repulsive_force` / `repulsive_potential` in one pass).
-    """
-    n = obs_sd.shape[0]
-    eta = np.empty(n)
-    force = np.zeros(2)
-    potential = np.zeros(lane_d.shape[0])
-    buffer_s = fp.buffer_s_m + fp.buffer_headway_s * max(ego_v[0], 0.0)
-    for i in range(n):
-        geo = _one_geometry(shape, obs_v[i, 0], obs_v[i, 1], ego_v[0], ego_v[1], fp)
-        rs = s_ego - obs_sd[i, 0]
-        e, grad_s, grad_d = _one_eta(rs, d_ego - obs_sd[i, 1], geo, buffer_s, fp)
-        phi = 2.0 * (1.0 / e - 1.0) / (e * e) if e < 1.0 else 0.0
-        eta[i] = e
-        force[0] += fp.k_rep * phi * grad_s
-        force[1] += fp.k_rep * phi * grad_d
-        for k in range(lane_d.shape[0]):
-            e = _one_eta(rs, lane_d[k] - obs_sd[i, 1], geo, buffer_s, fp)[0]
-            if e < 1.0:
-                potential[k] += fp.k_rep * (1.0 / e - 1.0) ** 2
-    return eta, force, potential
-
-
-@njit(cache=True)
-def _one_geometry(shape, vx, vy, ego_vs, ego_vd, fp):
-    """`geometry` of one obstacle: (axis_s, axis_d, a, b, e, p, focal)."""
-    if shape <= 1:  # circular, centred-ellipse
-        speed = math.sqrt(vx * vx + vy * vy)
-        ux, uy = (vx / speed, vy / speed) if speed > 1e-9 else (1.0, 0.0)
-        a, b = (fp.rho0_m, fp.rho0_m) if shape == 0 else (fp.centred_a_m, fp.centred_b_m)
-        return ux, uy, a, b, 0.0, 0.0, False
-    if shape == 3:  # focal-relative: the velocity relative to the ego
-        vx, vy = vx - ego_vs, vy - ego_vd
-    speed = math.sqrt(vx * vx + vy * vy)
-    fade = speed * speed / (speed * speed + fp.v_fade_mps * fp.v_fade_mps)
-    b = fp.b_m
-    poly = fp.poly_c1_s * speed + fp.poly_c2_s2pm * speed * speed
-    a = b + (fp.d_safe_m - b + fp.kv * poly) * fade
-    ux, uy = (vx / speed, vy / speed) if speed > 1e-12 else (1.0, 0.0)
-    e = math.sqrt(min(max(1.0 - (b / a) ** 2, 0.0), 1.0))
-    return ux, uy, a, b, e, b * b / a, True
-
-
-@njit(cache=True)
-def _one_eta(rs, rd, geo, buffer_s, fp):
-    """`obstacle_eta` of one obstacle at centre offset (rs, rd) [m]: (eta, d eta/ds, d eta/dd)."""
-    ux, uy, a, b, e, p, focal = geo
-    excess_s, excess_d = abs(rs) - fp.length_m, abs(rd) - fp.width_m
-    gs = math.copysign(excess_s, rs) if excess_s > 0 else 0.0  # footprint_gap
-    gd = math.copysign(excess_d, rd) if excess_d > 0 else 0.0
-    if focal:
-        dist = math.sqrt(gs * gs + gd * gd)
-        eta = (dist - e * (gs * ux + gd * uy)) / p
-        inv = 1.0 / max(dist, 1e-12)
-        grad_s, grad_d = (gs * inv - e * ux) / p, (gd * inv - e * uy) / p
-    else:
-        qu, qn = (gs * ux + gd * uy) / a, (-gs * uy + gd * ux) / b
-        eta = math.hypot(qu, qn)
-        inv = 1.0 / max(eta, 1e-12)
-        grad_s = (qu / a * ux - qn / b * uy) * inv
-        grad_d = (qu / a * uy + qn / b * ux) * inv
-    if fp.buffer_s_m > 0 and fp.buffer_d_m > 0:  # buffer_eta
-        qs, qd = gs / buffer_s, gd / fp.buffer_d_m
-        eta_buffer = math.sqrt(qs * qs + qd * qd)
-        if eta_buffer < eta:
-            inv = 1.0 / max(eta_buffer, 1e-12)
-            eta, grad_s, grad_d = eta_buffer, qs / buffer_s * inv, qd / fp.buffer_d_m * inv
-    return (max(eta, fp.eta_min), grad_s if excess_s > 0 else 0.0,
-            grad_d if excess_d > 0 else 0.0)

@@ -6,7 +6,11 @@ lets highway-env's own IDM + MOBIL driver drive the ego, as the benchmark's refe
 
 from __future__ import annotations
 
+import difflib
 import functools
+import math
+import os
+import tomllib
 
 import gymnasium as gym
 import highway_env  # noqa: F401  (registers the envs)
@@ -33,22 +37,21 @@ def _env_class(env_id: str):
     return getattr(__import__(module, fromlist=[name]), name)
 
 
-def make_env(env_id: str, density: float | None = None, render: bool = False,
-             policy_frequency: int | None = None, duration_s: float | None = None,
-             vehicles_count: int | None = None) -> gym.Env:
-    """An env whose observation and action suit `APFController`.
+PROTECTED_KEYS = {
+    "observation": "the controller reads its own Kinematics observation "
+                   "(see apf_highway.highway.controller_config)",
+    "action": "the controller emits ContinuousAction (see apf_highway.highway.controller_config)",
+    "render_mode": "set by the tool (videos render offscreen)",
+}
+"""highway-env config keys a user may not set, with the reason."""
 
-    Kinematics (unnormalised, ego-relative, see_behind, 15 vehicles, FEATURES), ContinuousAction
-    (racetrack-v0 keeps its lateral-only action), policy frequency = simulation frequency unless
-    given (it must divide the simulation frequency: highway-env would silently slow or freeze
-    the world otherwise), `render_mode="rgb_array"` when `render`, density -> vehicles_density.
-    """
-    base = default_config(env_id)
-    sim_hz = int(base["simulation_frequency"])
-    policy_hz = int(policy_frequency or sim_hz)
-    if policy_hz <= 0 or sim_hz % policy_hz:
-        raise UsageError(f"policy frequency {policy_hz} Hz must divide {env_id}'s simulation "
-                         f"frequency {sim_hz} Hz")
+
+def controller_config(policy_frequency: int | None = None, env_id: str | None = None) -> dict:
+    """The observation and action config `APFController` needs, to merge into your own
+    `gymnasium.make(env_id, config=...)`: a Kinematics observation (unnormalised, ego-relative,
+    see_behind, `OBSERVED_VEHICLES` rows of `scene.FEATURES`) and ContinuousAction (lateral only
+    on racetrack-v0, as the env's own). policy_frequency [Hz], when given, must divide the env's
+    simulation frequency (highway-env silently slows or freezes the world otherwise)."""
     action = {"type": "ContinuousAction"}
     if env_id == "racetrack-v0":
         action.update(longitudinal=False, lateral=True)
@@ -59,11 +62,82 @@ def make_env(env_id: str, density: float | None = None, render: bool = False,
             "order": "sorted",
         },
         "action": action,
-        "policy_frequency": policy_hz,
     }
+    if policy_frequency is not None:
+        config["policy_frequency"] = int(policy_frequency)
+    return config
+
+
+def parse_env_value(text: str):
+    """A config value from the command line, read as a TOML value (3, 0.5, true, [1, 2], "a");
+    anything that is not one is the text itself."""
+    try:
+        return tomllib.loads(f"value = {text}")["value"]
+    except tomllib.TOMLDecodeError:
+        return str(text)
+
+
+def check_env_config(env_id: str, env_config: dict) -> dict:
+    """`env_config` checked against `env_id`'s own `default_config()`: known keys only (with a
+    suggestion), none the controller depends on (`PROTECTED_KEYS`), each value of the default's
+    type; UsageError otherwise. Returns it with CLI strings read as values (`parse_env_value`)."""
+    base = default_config(env_id)
+    out = {}
+    for key, raw in env_config.items():
+        if key in PROTECTED_KEYS:
+            raise UsageError(f"env config key {key!r} cannot be set: {PROTECTED_KEYS[key]}")
+        if key not in base:
+            close = difflib.get_close_matches(key, list(base), n=1, cutoff=0.6)
+            hint = f"did you mean {close[0]!r}?" if close else f"valid: {', '.join(sorted(base))}"
+            raise UsageError(f"unknown {env_id} config key {key!r}; {hint}")
+        value = parse_env_value(raw) if isinstance(raw, str) else raw
+        default = base[key]
+        if not _same_kind(value, default):
+            raise UsageError(f"{env_id} config {key}={value!r} must be like its default "
+                             f"{default!r}")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise UsageError(f"{env_id} config {key}={value!r} is not finite")
+        out[key] = value
+    return out
+
+
+def _same_kind(value, default) -> bool:
+    if default is None:
+        return True
+    if isinstance(default, bool) or isinstance(value, bool):
+        return isinstance(value, bool) and isinstance(default, bool)
+    if isinstance(default, int | float):
+        return isinstance(value, int | float)
+    return isinstance(value, type(default))
+
+
+def use_offscreen_video_driver() -> None:
+    """The one place that decides SDL's video driver: offscreen when unset, empty or 'dummy'
+    (with 'dummy', highway-env 1.12.1 draws every frame black); any other choice is the user's."""
+    if os.environ.get("SDL_VIDEODRIVER", "") in ("", "dummy"):
+        os.environ["SDL_VIDEODRIVER"] = "offscreen"
+
+
+def make_env(env_id: str, density: float | None = None, render: bool = False,
+             policy_frequency: int | None = None, duration_s: float | None = None,
+             vehicles_count: int | None = None, env_config: dict | None = None) -> gym.Env:
+    """An env whose observation and action suit `APFController` (`controller_config`).
+
+    Policy frequency = simulation frequency unless given; `render_mode="rgb_array"` when
+    `render`; density -> vehicles_density; env_config: further highway-env config keys
+    (`check_env_config`).
+    """
+    base = default_config(env_id)
+    extra = check_env_config(env_id, env_config or {})
+    sim_hz = int(extra.get("simulation_frequency", base["simulation_frequency"]))
+    policy_hz = int(policy_frequency or extra.get("policy_frequency") or sim_hz)
+    if policy_hz <= 0 or sim_hz <= 0 or sim_hz % policy_hz:
+        raise UsageError(f"policy frequency {policy_hz} Hz must divide {env_id}'s simulation "
+                         f"frequency {sim_hz} Hz")
+    config = {**extra, **controller_config(policy_hz, env_id)}
     if density is not None:
-        if not density > 0:
-            raise UsageError(f"--density {density!r} must be > 0")
+        if not (density > 0 and math.isfinite(density)):
+            raise UsageError(f"--density {density!r} must be a finite number > 0")
         if "vehicles_density" not in base:
             raise UsageError(f"{env_id} has no vehicles_density; drop --density for it")
         config["vehicles_density"] = float(density)
@@ -71,6 +145,8 @@ def make_env(env_id: str, density: float | None = None, render: bool = False,
         config["duration"] = duration_s
     if vehicles_count is not None:
         config["vehicles_count"] = vehicles_count
+    if render:
+        use_offscreen_video_driver()
     return _rewardless_class(env_id)(config=config, render_mode="rgb_array" if render else None)
 
 

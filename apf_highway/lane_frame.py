@@ -6,10 +6,7 @@ lanes take a vectorised fast path. No highway_env import: lanes are duck-typed.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit
 
 
 def to_lane_frame(lane, positions: np.ndarray, velocities: np.ndarray
@@ -29,9 +26,3 @@ def to_lane_frame(lane, positions: np.ndarray, velocities: np.ndarray
     vs = velocities[:, 0] * c + velocities[:, 1] * s_
     vd = -velocities[:, 0] * s_ + velocities[:, 1] * c
     return sd, np.stack([vs, vd], axis=1)
-
-
-@njit(cache=True)
-def wrap_to_pi(angle: float) -> float:
-    """Angle wrapped to [-pi, pi) [rad] (compiled: the controller's step calls it)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi

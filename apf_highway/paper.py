@@ -1,6 +1,7 @@
 """Reproduce the paper's Figures 2-6 on the point robot, with the numbers the paper lacks.
 
-`run_paper(out)` reads the scenario file (experiments/paper.toml), runs every figure's variants,
+`run_paper(out)` reads the scenario file (the packaged `scenarios/paper.toml`, or one of yours),
+runs every figure's variants,
 and writes fig2.png ... fig6.png, kv_sweep.png, paper_metrics.csv and paper_metrics.md.
 """
 
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -17,14 +19,19 @@ from apf_highway.exports import atomic_save_figure, atomic_write_text, csv_text,
 from apf_highway.params import FieldParams
 from apf_highway.pointrobot import Obstacle, Robot, path_metrics, simulate
 
-DEFAULT_SCENARIOS = Path(__file__).resolve().parent.parent / "experiments" / "paper.toml"
+DEFAULT_SCENARIOS = "paper.toml"
+"""The paper's scenes, shipped in the package (`apf_highway/scenarios/`)."""
 METRIC_COLUMNS = ("figure", "variant", "shape", "kv", "reached_goal", "collided",
                   "time_to_goal_s", "path_length_m", "min_clearance_m", "max_abs_curvature_1pm",
                   "mean_abs_curvature_1pm", "max_lateral_deviation_m")
 
 
-def load_scenarios(path: Path) -> dict:
+def load_scenarios(path: Path | None = None) -> dict:
+    """A scenario file as a dict: `path`, or the packaged scenes when None."""
     try:
+        if path is None:
+            text = resources.files("apf_highway").joinpath("scenarios", DEFAULT_SCENARIOS)
+            return tomllib.loads(text.read_text(encoding="utf-8"))
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except OSError as exc:
@@ -63,9 +70,8 @@ def run_variant(data: dict, figure: dict, variant: dict) -> tuple[dict, object]:
 def run_paper(out: Path, scenarios: Path | None = None) -> Path:
     """Run all figures and the K_v sweep; returns the path of paper_metrics.md."""
     from apf_highway import paper_plots
-    from apf_highway.plotting import close
 
-    data = load_scenarios(scenarios or DEFAULT_SCENARIOS)
+    data = load_scenarios(scenarios)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -76,7 +82,6 @@ def run_paper(out: Path, scenarios: Path | None = None) -> Path:
         rows.extend(r for r, _ in runs)
         fig = paper_plots.figure_paths(data, figure, runs)
         atomic_save_figure(fig, out / f"{figure['id']}.png")
-        close(fig)
     sweep = data.get("kv_sweep")
     if sweep:
         figure = by_id[sweep["figure"]]
@@ -88,7 +93,6 @@ def run_paper(out: Path, scenarios: Path | None = None) -> Path:
         rows.extend(sweep_rows)
         fig = paper_plots.kv_sweep(sweep_rows)
         atomic_save_figure(fig, out / "kv_sweep.png")
-        close(fig)
     atomic_write_text(out / "paper_metrics.csv", csv_text(rows, METRIC_COLUMNS))
     md = out / "paper_metrics.md"
     atomic_write_text(md, metrics_markdown(rows))

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from apf_highway import fields
-from apf_highway.plotting import plt
+from apf_highway.plotting import subplots
 
 PATH_COLOURS = ("magenta", "darkviolet", "deeppink")
 ELLIPSE_INSTANTS = 4
@@ -42,7 +42,7 @@ def figure_paths(data: dict, figure: dict, runs: list) -> object:
     """One panel per variant, or all variants overlaid when figure.overlay is true."""
     overlay = figure.get("overlay", False)
     panels = 1 if overlay else len(runs)
-    fig, axes = plt.subplots(1, panels, figsize=(6.5 * panels, 4.2) if not overlay else (11, 3.6),
+    fig, axes = subplots(1, panels, figsize=(6.5 * panels, 4.2) if not overlay else (11, 3.6),
                              squeeze=False)
     for i, (row, traj) in enumerate(runs):
         ax = axes[0, 0 if overlay else i]
@@ -61,7 +61,7 @@ def figure_paths(data: dict, figure: dict, runs: list) -> object:
 def kv_sweep(rows: list[dict]) -> object:
     """Path length, clearance and curvature against K_v."""
     kv = np.array([r["kv"] for r in rows])
-    fig, axes = plt.subplots(1, 4, figsize=(15, 3.2))
+    fig, axes = subplots(1, 4, figsize=(15, 3.2))
     for ax, (key, title) in zip(axes, [
             ("path_length_m", "path length [m]"), ("min_clearance_m", "min clearance [m]"),
             ("max_abs_curvature_1pm", "max |curvature| [1/m]"),

@@ -1,7 +1,9 @@
 """Frozen, validated parameter dataclasses, and `section.key=value` overrides.
 
 Every numeric parameter declares its bounds in its field metadata; construction checks them, so an
-invalid value (NaN, a negative semi-axis, K_v < 0) raises `UsageError` naming the field. Unknown
+invalid value (NaN, a negative semi-axis, K_v < 0) raises `UsageError` naming the field. Upper
+bounds are generous, there to keep the maths finite (K_v = 1e308 would make the focal ellipse's
+semi-latus rectum 0). Unknown
 keys are errors with a close-match suggestion, never silently ignored.
 """
 
@@ -77,22 +79,22 @@ class FieldParams(_Validated):
     """Obstacle field: shape sizes, the focal ellipse's K_v polynomial, footprints and buffer."""
 
     SECTION = "field"
-    k_rep: float = _p(1.0, 0.0, strict=True, doc="repulsive gain of U = k_rep (1/eta - 1)^2")
-    rho0_m: float = _p(12.0, 0.0, strict=True, doc="circular field radius [m]")
-    centred_a_m: float = _p(20.0, 0.0, strict=True, doc="centred ellipse semi-major axis [m]")
-    centred_b_m: float = _p(1.5, 0.0, strict=True, doc="centred ellipse semi-minor axis [m]")
-    d_safe_m: float = _p(6.0, 0.0, strict=True, doc="focal ellipse: constant part of a [m]")
-    b_m: float = _p(1.5, 0.0, strict=True, doc="focal ellipse semi-minor axis [m]")
-    kv: float = _p(0.4, 0.0, doc="K_v: scales the speed polynomial of the major axis [-]")
-    poly_c1_s: float = _p(2.0, 0.0, doc="poly(v) = c1 v + c2 v^2: linear coefficient [s]")
-    poly_c2_s2pm: float = _p(0.1, 0.0, doc="poly(v): quadratic coefficient [s^2/m]")
+    k_rep: float = _p(1.0, 0.0, 1e3, strict=True, doc="repulsive gain of U = k_rep (1/eta - 1)^2")
+    rho0_m: float = _p(12.0, 0.0, 1e3, strict=True, doc="circular field radius [m]")
+    centred_a_m: float = _p(20.0, 0.0, 1e3, strict=True, doc="centred ellipse semi-major axis [m]")
+    centred_b_m: float = _p(1.5, 0.0, 1e3, strict=True, doc="centred ellipse semi-minor axis [m]")
+    d_safe_m: float = _p(6.0, 0.0, 1e3, strict=True, doc="focal ellipse: constant part of a [m]")
+    b_m: float = _p(1.5, 0.0, 1e3, strict=True, doc="focal ellipse semi-minor axis [m]")
+    kv: float = _p(0.4, 0.0, 10.0, doc="K_v: scales the speed polynomial of the major axis [-]")
+    poly_c1_s: float = _p(2.0, 0.0, 100.0, doc="poly(v) = c1 v + c2 v^2: linear coefficient [s]")
+    poly_c2_s2pm: float = _p(0.1, 0.0, 10.0, doc="poly(v): quadratic coefficient [s^2/m]")
     v_fade_mps: float = _p(1.0, 0.0, strict=True,
                            doc="speed over which the focal eccentricity fades in [m/s]")
-    length_m: float = _p(5.0, 0.0, doc="vehicle footprint length (ego and obstacles) [m]")
-    width_m: float = _p(2.0, 0.0, doc="vehicle footprint width [m]")
-    buffer_s_m: float = _p(4.0, 0.0, doc="minimum buffer ahead/behind a car, 0 = none [m]")
-    buffer_headway_s: float = _p(0.6, 0.0, doc="buffer grows by this time x ego speed [s]")
-    buffer_d_m: float = _p(1.0, 0.0, doc="minimum buffer beside a car, 0 = none [m]")
+    length_m: float = _p(5.0, 0.0, 100.0, doc="vehicle footprint length (ego and obstacles) [m]")
+    width_m: float = _p(2.0, 0.0, 100.0, doc="vehicle footprint width [m]")
+    buffer_s_m: float = _p(4.0, 0.0, 1e3, doc="minimum buffer ahead/behind a car, 0 = none [m]")
+    buffer_headway_s: float = _p(0.6, 0.0, 100.0, doc="buffer grows by this time x ego speed [s]")
+    buffer_d_m: float = _p(1.0, 0.0, 100.0, doc="minimum buffer beside a car, 0 = none [m]")
     eta_min: float = _p(0.05, 0.0, 1.0, strict=True, doc="eta is clamped here (contact) [-]")
 
     def _check_relations(self) -> None:
@@ -127,7 +129,7 @@ class ControllerParams(_Validated):
     v_des_mps: float = _p(30.0, 0.0, 40.0, strict=True, doc="desired speed [m/s]")
     a_max_mps2: float = _p(3.0, 0.0, 5.0, strict=True, doc="acceleration limit [m/s^2]")
     b_max_mps2: float = _p(5.0, 0.0, 5.0, strict=True, doc="braking limit [m/s^2]")
-    k_long: float = _p(2.0, 0.0, doc="obstacle braking per unit repulsion intensity [m/s^2]")
+    k_long: float = _p(2.0, 0.0, 1e3, doc="obstacle braking per unit repulsion intensity [m/s^2]")
     steer_max_rad: float = _p(math.pi / 4, 0.0, math.pi / 4, strict=True,
                               doc="steering limit [rad]")
     steer_rate_radps: float = _p(1.0, 0.0, strict=True, doc="steering-rate limit [rad/s]")
@@ -137,6 +139,10 @@ class ControllerParams(_Validated):
     lane_gain_mps: float = _p(2.0, 0.0, doc="speed gain needed to change lane [m/s]")
     lane_potential_gain: float = _p(3.0, 0.0, doc="lane cost per unit of potential [m/s]")
     lookahead_m: float = _p(80.0, 0.0, strict=True, doc="free-space horizon per lane [m]")
+    free_gap_time_s: float = _p(
+        4.0, 0.0, strict=True, doc="a lane's free speed: its leader's speed plus the free gap "
+                                   "spread over this time [s]")
+    lane_potential_cap: float = _p(10.0, 0.0, doc="lane cost: potential counted up to this [-]")
     safe_gap_front_s: float = _p(0.8, 0.0, doc="lane change: min time gap to new leader [s]")
     safe_gap_front_fade_mps: float = _p(
         0.0, 0.0, doc="lane change: the front time gap fades out linearly for a new leader up to "

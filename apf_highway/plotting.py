@@ -1,24 +1,24 @@
-"""Figures from data. Nothing here plots on import or calls plt.show(); each function takes data
-and returns a matplotlib Figure (Agg backend, so it works without a display)."""
+"""Figures from data. Nothing here plots on import, touches pyplot's global state or calls
+plt.show(); each function takes data and returns a matplotlib `Figure` (not registered with
+pyplot, so it needs no display and no closing: `fig.savefig` renders it with Agg)."""
 
 from __future__ import annotations
 
 import json
 from collections import defaultdict
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 COLOURS = {"circular": "tab:gray", "centred-ellipse": "tab:blue", "focal-obstacle": "tab:orange",
            "focal-relative": "tab:red", "idm-mobil": "tab:green"}
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
-def close(fig) -> None:
-    plt.close(fig)
+def subplots(*args, figsize: tuple[float, float], **kwargs):
+    """A `Figure` and its axes, like pyplot's `subplots` without pyplot."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kwargs)
 
 
 def _label(s: dict) -> str:
@@ -30,7 +30,7 @@ def _label(s: dict) -> str:
 
 def collision_and_speed(summary: list[dict]):
     """Collision rate (Wilson 95 %) and mean speed (t 95 %) per group, side by side."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 0.45 * len(summary) + 1.8), sharey=True)
+    fig, axes = subplots(1, 2, figsize=(11, 0.45 * len(summary) + 1.8), sharey=True)
     y = np.arange(len(summary))
     labels = [_label(s) for s in summary]
     colours = [COLOURS.get(s["controller"], "k") for s in summary]
@@ -55,7 +55,7 @@ def speed_vs_safety(summary: list[dict]):
     """Mean speed against collision rate, one point per group: colour by controller, marker by
     condition (env, density, params), named in a legend beside the axes (labels written at the
     points overlapped where groups lie close)."""
-    fig, ax = plt.subplots(figsize=(9.0, 4.5))
+    fig, ax = subplots(figsize=(9.0, 4.5))
     markers = {}
     for s in summary:
         condition = (s["env"], s["density"], s["params"])
@@ -80,7 +80,7 @@ def sweep_figure(summary: list[dict], key: str):
     metrics = [("collision_rate", "collision rate"), ("mean_speed_mps", "mean speed [m/s]"),
                ("min_ttc_s", "median min TTC [s]"), ("rms_jerk_mps3", "RMS jerk [m/s^3]"),
                ("lane_changes", "lane changes / episode")]
-    fig, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.4))
+    fig, axes = subplots(1, len(metrics), figsize=(4 * len(metrics), 3.4))
     lines = defaultdict(list)
     for s in summary:
         value = json.loads(s["params"]).get(key)

@@ -14,7 +14,15 @@ import numpy as np
 
 from apf_highway import fields
 from apf_highway.params import FieldParams
-from apf_highway.road_terms import point_goal_attraction
+
+
+def point_goal_attraction(p: np.ndarray, goal: np.ndarray, gain: float, v_max: float) -> np.ndarray:
+    """Desired velocity towards a goal point (conic far, quadratic near): gain (goal - p) [m/s],
+    saturated at v_max [m/s]."""
+    delta = np.asarray(goal, float) - np.asarray(p, float)
+    v = gain * delta
+    speed = float(np.linalg.norm(v))
+    return v if speed <= v_max else v * (v_max / speed)
 
 
 @dataclass(frozen=True)

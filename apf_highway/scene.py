@@ -13,12 +13,19 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from apf_highway.lane_frame import to_lane_frame
+from apf_highway.step import (
+    PRESENCE_MIN,
+    VEHICLE_LENGTH_M,
+    perceive_straight,
+    straight_coords,
+)
 
 FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")
-VEHICLE_LENGTH_M = 5.0  # highway-env's AbstractLane.VEHICLE_LENGTH: lane-end tolerance [m]
+MIN_OBSERVED_VEHICLES = 7
+"""The ego and a leader and a follower in each of three lanes: the fewest observation rows the
+controller can drive on."""
 
 
 class ObservationError(ValueError):
@@ -66,10 +73,10 @@ def read_observation(obs: np.ndarray, features: tuple[str, ...] = FEATURES
     if features != FEATURES:
         obs = obs[:, [features.index(name) for name in FEATURES]]
     ego = obs[0]
-    if not np.isfinite(ego).all() or ego[0] < 0.5:
+    if not np.isfinite(ego).all() or not ego[0] > PRESENCE_MIN:
         raise ObservationError("the ego row of the observation is missing or not finite")
     others = obs[1:]
-    others = others[(others[:, 0] > 0.5) & np.isfinite(others).all(axis=1)]
+    others = others[(others[:, 0] > PRESENCE_MIN) & np.isfinite(others).all(axis=1)]
     ego_p, ego_v = ego[1:3], ego[3:5]
     heading = math.atan2(ego[6], ego[5])
     return ego_p, ego_v, others[:, 1:3] + ego_p, others[:, 3:5] + ego_v, heading
@@ -89,8 +96,8 @@ class Road(NamedTuple):
     straight: np.ndarray | None
 
 
-# Columns of `Road.straight`.
-START_X, START_Y, DIR_X, DIR_Y, LAT_X, LAT_Y, LENGTH, WIDTH, SPEED_LIMIT = range(9)
+# The columns of `Road.straight` are `step`'s START_X ... SPEED_LIMIT (the compiled step reads
+# them); the table is built in `LaneTracker.road` in that order.
 
 
 class LaneTracker:
@@ -152,7 +159,7 @@ def build_scene(obs: np.ndarray, tracker: LaneTracker) -> Scene:
     if obs.ndim != 2 or obs.shape[1] != len(FEATURES):
         read_observation(obs)  # raises the error naming the expected features
     ego = obs[0]
-    if not (ego[0] >= 0.5 and math.isfinite(ego.sum())):
+    if not (ego[0] > PRESENCE_MIN and math.isfinite(ego.sum())):
         raise ObservationError("the ego row of the observation is missing or not finite")
     index, road, coords = tracker.locate(obs[0, 1:3], math.atan2(ego[6], ego[5]))
     current = road.lanes.index(index)
@@ -178,81 +185,3 @@ def _scene(road: Road, current: int, lane_d, ego_sd, ego_v, obs_sd, obs_v, posit
         current=current, lane_width_m=float(lane.width_at(ego_sd[0])), lane=lane,
         heading=heading, speed=speed, position=position,
         speed_limit_mps=float(lane.speed_limit) if lane.speed_limit else float("inf"))
-
-
-@njit(cache=True)
-def perceive_straight(obs, table, current):
-    """Compiled perception on a road of straight lanes (`Road.straight` table). current: the
-    ego's lane, or -1 to find it: the lane whose centre is nearest, if the ego is on it lengthwise
-    (from -VEHICLE_LENGTH_M to its end), else -1 is returned as the lane and the rest is unset.
-    Returns the lane, lane_d (k,) (each lane centre's offset from the ego lane's [m]), and
-    `observation_frame` in that lane."""
-    coords = straight_coords(obs[0, 1:3], table)
-    if current < 0:
-        current = 0
-        for k in range(1, coords.shape[0]):
-            if abs(coords[k, 1]) < abs(coords[current, 1]):
-                current = k
-        if not -VEHICLE_LENGTH_M <= coords[current, 0] < table[current, LENGTH]:
-            current = -1
-    lane = max(current, 0)
-    lane_d = coords[lane, 1] - coords[:, 1]
-    frame = observation_frame(obs, table[lane, START_X:START_Y + 1],
-                              table[lane, DIR_X:DIR_Y + 1], table[lane, LAT_X:LAT_Y + 1])
-    return (current, lane_d, *frame)
-
-
-@njit(cache=True)
-def observation_frame(obs, start, direction, lateral):
-    """Compiled `read_observation` + `to_lane_frame` for the straight lane through `start` [m]
-    with unit `direction` and `lateral` vectors. obs: float64 rows of FEATURES. Rows with
-    presence < 0.5 or a non-finite value are dropped. Returns ego_sd (2,), ego_v (2,),
-    obs_sd (n, 2), obs_v (n, 2) [m, m/s], and the ego's world position (2,) [m], heading [rad]
-    and speed [m/s]."""
-    n = 0
-    for i in range(1, obs.shape[0]):
-        n += _is_present(obs, i)
-    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
-    ego_sd, ego_v = np.empty(2), np.empty(2)
-    obs_sd, obs_v = np.empty((n, 2)), np.empty((n, 2))
-    _to_lane(ex, ey, evx, evy, start, direction, lateral, ego_sd, ego_v)
-    k = 0
-    for i in range(1, obs.shape[0]):
-        if _is_present(obs, i):
-            _to_lane(obs[i, 1] + ex, obs[i, 2] + ey, obs[i, 3] + evx, obs[i, 4] + evy,
-                     start, direction, lateral, obs_sd[k], obs_v[k])
-            k += 1
-    return (ego_sd, ego_v, obs_sd, obs_v, np.array([ex, ey]), math.atan2(obs[0, 6], obs[0, 5]),
-            math.sqrt(evx * evx + evy * evy))
-
-
-@njit(cache=True)
-def _is_present(obs, i):
-    """Row i is a vehicle: presence > 0.5 and every feature finite."""
-    if not obs[i, 0] > 0.5:
-        return False
-    for j in range(obs.shape[1]):  # noqa: SIM110 (numba compiles no generator)
-        if not math.isfinite(obs[i, j]):
-            return False
-    return True
-
-
-@njit(cache=True)
-def _to_lane(x, y, vx, vy, start, direction, lateral, sd_out, v_out):
-    """One world position [m] and velocity [m/s] into a straight lane's (s, d) frame."""
-    dx, dy = x - start[0], y - start[1]
-    sd_out[0] = dx * direction[0] + dy * direction[1]
-    sd_out[1] = dx * lateral[0] + dy * lateral[1]
-    v_out[0] = vx * direction[0] + vy * direction[1]
-    v_out[1] = vx * lateral[0] + vy * lateral[1]
-
-
-@njit(cache=True)
-def straight_coords(position, table):
-    """(s, d) [m] of a world position in each lane of a straight road (`Road.straight`), (k, 2)."""
-    out = np.empty((table.shape[0], 2))
-    for k in range(table.shape[0]):
-        dx, dy = position[0] - table[k, START_X], position[1] - table[k, START_Y]
-        out[k, 0] = dx * table[k, DIR_X] + dy * table[k, DIR_Y]
-        out[k, 1] = dx * table[k, LAT_X] + dy * table[k, LAT_Y]
-    return out

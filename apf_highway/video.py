@@ -9,6 +9,7 @@ transform, the total obstacle force on the ego as an arrow, and a text panel.
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -17,6 +18,7 @@ from PIL import Image, ImageDraw
 
 from apf_highway import fields
 from apf_highway.episode import EpisodeSpec, run_episode
+from apf_highway.errors import UsageError
 from apf_highway.highway import simulation_frequency
 
 FORCE_PX_PER_UNIT = 12.0
@@ -57,13 +59,56 @@ def draw_overlay(frame: np.ndarray, env, driver, label: str) -> np.ndarray:
     return np.asarray(image)
 
 
-def _writer(path: Path, fps: int):
+VIDEO_SUFFIXES = (".mp4", ".gif")
+
+
+def check_video_path(path: Path) -> Path:
+    """A video destination checked before any episode runs: .mp4 or .gif, not a folder, in a
+    folder that exists or can be made. UsageError otherwise."""
+    path = Path(path)
+    if path.suffix.lower() not in VIDEO_SUFFIXES:
+        raise UsageError(f"--video {str(path)!r} must end in .mp4 or .gif")
+    if path.is_dir():
+        raise UsageError(f"--video {str(path)!r} is a folder; name a file in it")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--video {str(path)!r}: cannot create its folder "
+                         f"({exc.strerror})") from None
+    if not os.access(path.parent, os.W_OK):
+        raise UsageError(f"--video {str(path)!r}: its folder is not writable")
+    return path
+
+
+def write_video(path: Path, frames, fps: int) -> None:
+    """Write frames to `path` (.mp4 through imageio-ffmpeg's own ffmpeg, or .gif) atomically: a
+    temporary file in the same folder, renamed over `path` only once it is complete, so an
+    interrupted or failed write leaves any earlier file of that name as it was."""
     import imageio.v2 as imageio
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.suffix.lower() == ".gif":
-        return imageio.get_writer(path, mode="I", duration=1000 / fps, loop=0)
-    return imageio.get_writer(path, fps=fps, macro_block_size=1, codec="libx264", quality=6)
+    path = check_video_path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    error = None
+    try:
+        if path.suffix.lower() == ".gif":
+            writer = imageio.get_writer(tmp, mode="I", duration=1000 / fps, loop=0)
+        else:
+            writer = imageio.get_writer(tmp, fps=fps, macro_block_size=1, codec="libx264",
+                                        quality=6, ffmpeg_log_level="error")
+        try:
+            for frame in frames:
+                writer.append_data(frame)
+        except BaseException as exc:  # noqa: BLE001 - re-raised below, after the cleanup
+            error = exc
+        finally:
+            writer.close()  # a normal close, which waits for ffmpeg to let go of the file
+    except BaseException as exc:  # noqa: BLE001
+        error = error or exc
+    if error is not None:
+        Path(tmp).unlink(missing_ok=True)
+        raise error
+    os.replace(tmp, path)
 
 
 def record_episode(spec: EpisodeSpec, path: Path, overlay: bool = True):
@@ -71,19 +116,17 @@ def record_episode(spec: EpisodeSpec, path: Path, overlay: bool = True):
 
     Returns (metrics, timing) with the episode's wall time with recording [s].
     """
-    os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
     frames: list[np.ndarray] = []
 
     def on_frame(env, driver):
         frame = env.render()
         frames.append(draw_overlay(frame, env, driver, spec.controller) if overlay else frame)
 
+    path = check_video_path(path)
     t0 = time.perf_counter()
     metrics = run_episode(spec, render=True, on_frame=on_frame)
     fps = simulation_frequency(spec.env)
-    with _writer(Path(path), fps) as writer:
-        for frame in frames:
-            writer.append_data(frame)
+    write_video(path, frames, fps)
     return metrics, {"frames": len(frames), "fps": fps,
                      "record_wall_s": time.perf_counter() - t0}
 
@@ -107,9 +150,8 @@ def record_comparison(specs: list[EpisodeSpec], out: Path, overlay: bool = True
         a, b = (imageio.mimread(p, memtest=False) for p in paths[:2])
         n = max(len(a), len(b))
         stacked = out / f"{specs[0].env}_{specs[0].controller}_vs_{specs[1].controller}.mp4"
-        with _writer(stacked, simulation_frequency(specs[0].env)) as writer:
-            for k in range(n):
-                writer.append_data(np.vstack([a[min(k, len(a) - 1)], b[min(k, len(b) - 1)]]))
+        write_video(stacked, (np.vstack([a[min(k, len(a) - 1)], b[min(k, len(b) - 1)]])
+                              for k in range(n)), simulation_frequency(specs[0].env))
         paths.append(stacked)
         notes.append(f"{specs[0].controller} (top) vs {specs[1].controller} (bottom)")
     return list(zip(paths, notes, strict=True))

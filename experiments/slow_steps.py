@@ -4,11 +4,11 @@ what keeps it from a better lane, counted over episodes of highway-v0.
     python experiments/slow_steps.py [--controller focal-relative] [--seeds 0:40] [--density 1]
                                      [--below 27] [--set section.key=value ...] [--workers 2]
 
-A neighbour lane is "better" when its free speed (`lane_selection.free_speed`) beats the ego's
+A neighbour lane is "better" when its free speed (`step.free_speed`) beats the ego's
 lane by `controller.lane_gain_mps`. Each slow step falls in one class:
 - no better neighbour, with or without a better lane two lanes away (the route through a busy
   neighbour lane that gap seeking is for);
-- a better neighbour refused by the lane-change checks (`lane_selection.lane_checks`: the front
+- a better neighbour refused by the lane-change checks (`step.lane_checks`: the front
   or the rear gap, told apart by whether the follower is slower than the ego, or the braking a
   closing car would need), every failing check named;
 - a better neighbour that is safe, but the ego is changing lanes, in its cooldown, or the lane
@@ -29,16 +29,16 @@ from apf_highway.controller import APFController
 from apf_highway.errors import UsageError
 from apf_highway.fields import SHAPES
 from apf_highway.highway import make_env
-from apf_highway.lane_selection import (
+from apf_highway.lane_selection import lane_neighbours
+from apf_highway.params import Params, parse_assignment
+from apf_highway.step import (
     FRONT_CLOSING,
     FRONT_GAP,
     REAR_CLOSING,
     REAR_GAP,
     free_speed,
     lane_checks,
-    lane_neighbours,
 )
-from apf_highway.params import Params, parse_assignment
 
 CHECK_NAMES = {FRONT_GAP: "front gap", REAR_GAP: "rear gap", FRONT_CLOSING: "front closing",
                REAR_CLOSING: "rear closing"}

@@ -102,3 +102,39 @@ def test_wilson_interval_always_contains_the_rate():
         for k in (0, n // 3, n):
             low, high = wilson_interval(k, n)
             assert 0.0 <= low <= k / n <= high <= 1.0
+
+
+def test_an_invalid_sweep_combination_is_refused_before_the_folder_is_touched(tmp_path):
+    exp = Experiment(envs=("highway-fast-v0",), controllers=("focal-relative",), seeds=(0,),
+                     sweep={"field.d_safe_m": [2, 6], "field.b_m": [1, 3]})
+    with pytest.raises(UsageError, match="a >= b"):
+        bench.run_bench(exp, tmp_path / "out", workers=1, quiet=True)
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_same_experiment_written_differently_has_one_fingerprint():
+    def exp(**kw):
+        return Experiment(envs=("highway-fast-v0",), controllers=("focal-relative",), **kw)
+
+    assert exp(fixed={"field.kv": "0.2"}).fingerprint() == exp(
+        fixed={"field.kv": 0.20}).fingerprint()
+    assert exp(densities=(None,)).fingerprint() == exp(densities=(1.0,)).fingerprint()
+    assert exp(sweep={"field.kv": ["0.2", "0.4"]}).fingerprint() == exp(
+        sweep={"field.kv": [0.4, 0.2]}).fingerprint()
+    assert exp(fixed={"field.kv": 0.2}).fingerprint() != exp(fixed={"field.kv": 0.3}).fingerprint()
+    assert exp(env_config={"lanes_count": "3"}).fingerprint() == exp(
+        env_config={"lanes_count": 3}).fingerprint()
+
+
+def test_env_config_keys_stand_in_every_row_key_and_reach_the_env():
+    exp = Experiment(envs=("highway-fast-v0",), controllers=("focal-relative",), seeds=(0, 1),
+                     env_config={"lanes_count": "3", "duration": "5"})
+    specs = list(exp.specs())
+    assert [key[3] for key, _ in specs] == ['{"env.duration":5,"env.lanes_count":3}'] * 2
+    assert specs[0][1].env_config == {"lanes_count": 3, "duration": 5}
+    from apf_highway.highway import make_env
+
+    env = make_env("highway-fast-v0", env_config=specs[0][1].env_config)
+    assert env.unwrapped.config["lanes_count"] == 3 and env.unwrapped.config["duration"] == 5
+    with pytest.raises(UsageError, match="did you mean 'lanes_count'"):
+        make_env("highway-fast-v0", env_config={"lanes_cnt": 3})

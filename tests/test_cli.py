@@ -20,7 +20,7 @@ BAD_INPUTS = [
     (["episode", "--set", "field.kv=-1"], "field.kv=-1.0 is out of range; allowed: >= 0"),
     (["episode", "--set", "field.b_m=abc"], "field.b_m='abc' is not a number"),
     (["episode", "--set", "field.kv"], "is not key=value"),
-    (["episode", "--density", "0"], "--density 0.0 must be > 0"),
+    (["episode", "--density", "0"], "--density 0.0 must be a finite number > 0"),
     (["episode", "--seed", "-1"], "--seed -1 must be >= 0"),
     (["episode", "--seed", "x"], "invalid int value: 'x'"),
     (["bench", "--seeds", "5:5", "--out", "{tmp}/o"], "--seeds '5:5' is empty"),
@@ -41,22 +41,44 @@ BAD_INPUTS = [
     (["paper", "--experiment", "{tmp}/bad.toml", "--out", "{tmp}/p"],
      "malformed scenario file"),
     (["nothing"], "invalid choice: 'nothing'"),
+    (["episode", "--env-set", "lanes_cout=3"], "unknown highway-fast-v0 config key 'lanes_cout'; "
+     "did you mean 'lanes_count'?"),
+    (["episode", "--env-set", "observation=x"], "env config key 'observation' cannot be set"),
+    (["episode", "--env-set", "lanes_count=many"], "lanes_count='many' must be like its default"),
+    (["episode", "--env-set", "lanes_count"], "--env-set 'lanes_count' is not key=value"),
+    (["bench", "--env-set", "duration=true", "--seeds", "0:1", "--out", "{tmp}/o"],
+     "duration=True must be like its default"),
+    (["bench", "{tmp}/envtable.toml", "--out", "{tmp}/o"], "unknown highway-fast-v0 config key"),
+    (["episode", "--video", "{tmp}/clip.txt"], "--video"),
 ]
 
 
 @pytest.mark.parametrize("args, message", BAD_INPUTS)
-def test_bad_input_exits_2_with_one_line(tmp_path, args, message):
-    (tmp_path / "bad.toml").write_text("envs = [\n")
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, message):
+    """In-process: `main` is what the console script calls."""
+    from apf_highway.cli import main
+
+    (tmp_path / "bad.toml").write_text("this is = = not toml")
     (tmp_path / "typo.toml").write_text('seedz = "0:3"\n')
     (tmp_path / "workers.toml").write_text('workers = "two"\nseeds = "0:1"\n')
     (tmp_path / "settable.toml").write_text('set = 5\n')
-    result = run([a.replace("{tmp}", str(tmp_path)) for a in args])
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1, result.stderr
+    (tmp_path / "envtable.toml").write_text('seeds = "0:1"\n[env]\nlanse_count = 3\n')
+    code = main([a.replace("{tmp}", str(tmp_path)) for a in args])
+    out, err = capsys.readouterr()
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
     assert message in lines[0]
-    assert "Traceback" not in result.stderr + result.stdout
-    assert not (tmp_path / "o" / "results.sqlite").exists()  # nothing ran
+    assert "Traceback" not in err + out
+    assert not (tmp_path / "o").exists()  # nothing was written
+
+
+def test_the_console_script_reports_bad_input_in_one_line_too():
+    result = run(["episode", "--controller", "nope"])
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines() == [
+        "apf-highway: error: unknown controller 'nope'; valid: circular, centred-ellipse, "
+        "focal-obstacle, focal-relative, idm-mobil"]
 
 
 def test_episode_json_is_one_object():

@@ -7,11 +7,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from apf_highway import fields
-from apf_highway.controller import path_terms
 from apf_highway.lane_frame import to_lane_frame
-from apf_highway.lane_selection import Neighbours, free_speed, is_safe, lane_checks
 from apf_highway.params import ControllerParams, FieldParams
-from apf_highway.scene import observation_frame, read_observation
+from apf_highway.scene import read_observation
+from apf_highway.step import (
+    Neighbours,
+    free_speed,
+    is_safe,
+    lane_checks,
+    observation_frame,
+    obstacle_terms,
+    path_terms,
+)
 
 coord = st.floats(-60, 60, allow_nan=False)
 speed = st.floats(-10, 35, allow_nan=False)
@@ -43,7 +50,7 @@ def test_obstacle_terms_match_the_vectorised_fields(shape, params, cars, d_ego, 
     obs_sd, obs_v = cars[:, :2].copy(), cars[:, 2:].copy()
     lane_d = np.array([-4.0, 0.0, 4.0, 8.0])
     ego_v = np.array([ego_vs, ego_vd])
-    eta, force, potential = fields.obstacle_terms(
+    eta, force, potential = obstacle_terms(
         fields.SHAPE_CODES[shape], 3.0, d_ego, lane_d, ego_v, obs_sd, obs_v, params.values)
     ref_eta, ref_force, ref_potential = _reference(shape, 3.0, d_ego, lane_d, ego_v, obs_sd,
                                                    obs_v, params)
@@ -108,14 +115,3 @@ def test_lane_safety_and_free_speed_by_hand():
     np.testing.assert_array_equal(checks, [[True, True, True, True], [False, True, True, True],
                                            [False, True, False, True], [True, False, True, True]])
     np.testing.assert_allclose(free_speed(nb, 30.0, cp), [30.0, 27.0, 12.0, 30.0])
-
-
-def test_entry_point_falls_back_to_the_function_itself():
-    from apf_highway.controller import entry_point, straight_step
-
-    def plain():
-        return 0
-
-    assert entry_point(plain, ()) is plain  # no numba overloads at all
-    # Argument types it was never compiled for (strings): the dispatcher, which checks types.
-    assert entry_point(straight_step, ("not", "compiled")) is straight_step

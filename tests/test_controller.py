@@ -168,34 +168,28 @@ def test_braking_stops_at_a_standstill_and_never_reverses():
 
 
 @pytest.mark.episode
-def test_compiled_step_matches_the_python_scene_path_and_its_entry_point():
-    """The same episode driven three ways gives the same actions bit for bit: the compiled step
-    through numba's dispatcher, through its entry point (the default after the first step), and
-    the scene built in Python followed by `decide` (the curved-road path)."""
-    from apf_highway import controller as ctl
+def test_compiled_straight_step_matches_the_python_scene_path():
+    """The same episode driven two ways gives the same actions bit for bit: the compiled
+    straight-road step, and the scene built in Python followed by `decide` (the curved-road
+    path)."""
 
-    def actions(mode):
+    def actions(python_scene):
         env = make_env("highway-fast-v0", duration_s=8)
         obs, _ = env.reset(seed=2011)
         ctrl = APFController("focal-relative")
         ctrl.reset(env)
         out, done = [], False
         while not done:
-            if mode == "python":
+            if python_scene:
                 ctrl.tracker.road_now = None  # as on a curved road: build_scene, then decide
-            elif mode == "dispatcher":
-                ctrl._straight_step = ctl.straight_step
             action = ctrl.act(obs)
             out.append(action)
             obs, _, terminated, truncated, _ = env.step(action)
             done = terminated or truncated
         env.close()
-        return np.array(out), ctrl
+        return np.array(out)
 
-    fast, ctrl = actions("entry point")
-    assert ctrl._straight_step is not ctl.straight_step  # the entry point was taken
-    np.testing.assert_array_equal(fast, actions("dispatcher")[0])
-    np.testing.assert_array_equal(fast, actions("python")[0])
+    np.testing.assert_array_equal(actions(False), actions(True))
 
 
 def test_controller_pickles_after_a_step_and_the_copy_drives_on_identically():
@@ -208,4 +202,47 @@ def test_controller_pickles_after_a_step_and_the_copy_drives_on_identically():
     obs, *_ = env.step(ctrl.act(obs))
     copy = pickle.loads(pickle.dumps(ctrl))
     np.testing.assert_array_equal(copy.act(obs), ctrl.act(obs))
+    env.close()
+
+
+def test_a_non_finite_command_is_refused_with_an_error_naming_the_cause(monkeypatch):
+    """Bounds keep the parameters' maths finite; should a command still come out non-finite,
+    the controller refuses to send it (the CLI exits 2) instead of handing NaN to the env."""
+    from apf_highway import step
+    from apf_highway.controller import NonFiniteActionError
+    from apf_highway.errors import UsageError
+
+    env, obs = staged_scene("highway-fast-v0", (1, EGO_S, 25.0), [(1, EGO_S + 20.0, 20.0)])
+    ctrl = APFController("focal-relative")
+    ctrl.reset(env)
+    nan_step = step.StepResult(1, float("nan"), 0.0, 1)
+    monkeypatch.setattr(step, "straight_step", lambda *args: nan_step)
+    monkeypatch.setattr(step, "control_step", lambda *args: nan_step)
+    with pytest.raises(NonFiniteActionError, match="non-finite command") as info:
+        ctrl.act(obs)
+    assert isinstance(info.value, UsageError)
+    env.close()
+
+
+def test_a_default_highway_env_without_the_controller_config_is_refused_naming_the_helper():
+    import gymnasium as gym
+
+    env = gym.make("highway-v0")
+    env.reset(seed=0)
+    with pytest.raises(ObservationError, match="controller_config"):
+        APFController("focal-relative").reset(env)
+    env.close()
+
+
+def test_too_few_observed_vehicles_are_refused():
+    import gymnasium as gym
+
+    from apf_highway.highway import controller_config
+
+    config = controller_config()
+    config["observation"]["vehicles_count"] = 2
+    env = gym.make("highway-fast-v0", config=config)
+    env.reset(seed=0)
+    with pytest.raises(ObservationError, match="at least 7 observed vehicles"):
+        APFController("focal-relative").reset(env)
     env.close()

@@ -3,16 +3,10 @@
 import numpy as np
 import pytest
 
-from apf_highway.lane_selection import (
-    SEEKING,
-    LaneSelector,
-    is_safe,
-    lane_neighbours,
-    route_value,
-    seek_speed,
-)
+from apf_highway.lane_selection import LaneSelector, lane_neighbours
 from apf_highway.params import ControllerParams, FieldParams, Params
 from apf_highway.scene import Scene
+from apf_highway.step import is_safe, route_value, seek_speed
 
 LANE_W = 4.0
 FIELD = FieldParams()
@@ -102,7 +96,7 @@ def test_gap_seeking_drops_back_only_after_its_patience_also_after_a_timeout():
     assert caps[8.1] == np.inf  # timed out; a new seek starts at 8.2 s and waits again
     assert caps[8.2] == caps[11.1] == np.inf
     assert caps[11.2] == drop
-    assert selector.state[SEEKING] == 1
+    assert selector.state[0]["seeking"] == 1
 
 
 @pytest.mark.parametrize("fade, share", [(0.0, 1.0), (4.0, 0.5), (2.0, 0.0), (1.0, 0.0)])

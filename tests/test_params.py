@@ -13,6 +13,8 @@ from apf_highway.params import FieldParams, Params, all_keys, parse_assignment
     ({"kv": -0.1}, "field.kv"),
     ({"rho0_m": math.nan}, "field.rho0_m"),
     ({"d_safe_m": 1.0, "b_m": 2.0}, "a >= b"),
+    ({"kv": 1e308}, "field.kv"),  # finite but too large for the maths
+    ({"k_rep": 1e308}, "field.k_rep"),
 ])
 def test_invalid_field_values_name_the_field(kwargs, needle):
     with pytest.raises(UsageError, match=needle.replace(".", r"\.")):

@@ -19,4 +19,3 @@ def test_speed_vs_safety_names_each_group_in_a_legend_with_a_marker_per_conditio
     markers = [c.lines[0].get_marker() for c in ax.containers]
     assert markers[0] == markers[1] != markers[2] == markers[3]
     assert not ax.texts  # no labels written at the points
-    plotting.close(fig)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from apf_highway.paper import DEFAULT_SCENARIOS, load_scenarios, run_paper, run_variant
+from apf_highway.paper import load_scenarios, run_paper, run_variant
 from apf_highway.params import FieldParams
 from apf_highway.pointrobot import Obstacle, Robot, path_metrics, simulate
 
@@ -42,7 +42,7 @@ def test_waypoint_obstacle_follows_its_path():
 
 
 def test_every_paper_scenario_reaches_the_goal_without_collision():
-    data = load_scenarios(DEFAULT_SCENARIOS)
+    data = load_scenarios()
     for figure in data["figure"]:
         for variant in figure["variants"]:
             row, _ = run_variant(data, figure, variant)

@@ -1,6 +1,5 @@
 """Offscreen video: frame count and size, decoding, non-blank frames, overlay pixels."""
 
-import os
 
 import numpy as np
 import pytest
@@ -9,8 +8,6 @@ from apf_highway.controller import APFController
 from apf_highway.episode import EpisodeSpec
 from apf_highway.highway import staged_scene
 from apf_highway.video import draw_overlay, record_episode
-
-os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 
 
 @pytest.mark.episode
@@ -59,3 +56,32 @@ def test_gif_plays_at_the_simulation_frequency(tmp_path):
         assert gif.size == (600, 150)
         assert gif.n_frames == timing["frames"]
         assert gif.info["duration"] == 1000 / timing["fps"]  # ms per frame: real time
+
+
+def test_a_failed_write_keeps_the_earlier_video_and_leaves_no_temporary_file(tmp_path):
+    from apf_highway.video import write_video
+
+    path = tmp_path / "clip.mp4"
+    frame = np.full((64, 96, 3), 200, dtype=np.uint8)
+    write_video(path, [frame] * 5, fps=15)
+    good = path.read_bytes()
+
+    def broken():
+        yield frame
+        raise KeyboardInterrupt  # as SIGTERM does while encoding
+
+    with pytest.raises(KeyboardInterrupt):
+        write_video(path, broken(), fps=15)
+    assert path.read_bytes() == good
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["clip.mp4"]
+
+
+@pytest.mark.parametrize("name, message", [("clip.txt", "must end in .mp4 or .gif"),
+                                           ("folder.mp4", "is a folder")])
+def test_a_bad_video_path_is_refused_before_the_episode(tmp_path, name, message):
+    from apf_highway.errors import UsageError
+    from apf_highway.video import check_video_path
+
+    (tmp_path / "folder.mp4").mkdir()
+    with pytest.raises(UsageError, match=message):
+        check_video_path(tmp_path / name)

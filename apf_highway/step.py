@@ -1,0 +1,689 @@
+"""The controller's policy step, compiled (numba): every `@njit` function of the package.
+
+One module on purpose. numba checks a cached function against its own source file only, so a
+compiled function must not call compiled code, or read constants, from another module: an edit
+there would leave stale machine code in this module's cache. Everything the kernels read is
+defined here, and nothing here imports another module of the package. An edit anywhere else
+triggers no recompile.
+
+Contents, in the order of a step:
+- perception on straight roads (`perceive_straight`): observation rows -> the ego lane's (s, d);
+- obstacle fields (`obstacle_terms`): the compiled form of `fields` (which stays the numpy
+  definition; tests compare the two);
+- path terms (`path_terms`): what the cars in the ego's path ask of its speed;
+- lane selection (`select_lane`), see `lane_selection` for the policy in words;
+- commands (`longitudinal`, `steering_command`);
+- `control_step` (a `LaneScene` -> `StepResult`) and `straight_step` (an observation -> one).
+
+Inputs are named: parameter sections as one-element numpy structured arrays (`Params.record`,
+read as records `fp`, `rp`, `cp`), the episode's constants as a `CONFIG_DTYPE` record, its state
+(clock, last steering, lane selector) as a `STATE_DTYPE` record that the step updates in place,
+and the scene as a `LaneScene`. Units are SI: m, m/s, m/s^2, s, rad.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+# --- shapes -----------------------------------------------------------------------------------
+CIRCULAR, CENTRED_ELLIPSE, FOCAL_OBSTACLE, FOCAL_RELATIVE = range(4)
+SHAPE_NAMES = ("circular", "centred-ellipse", "focal-obstacle", "focal-relative")
+"""Obstacle shapes by code (the index)."""
+
+# --- named constants of the kernels -------------------------------------------------------------
+PRESENCE_MIN = 0.5
+"""An observation row is a vehicle when its presence feature exceeds this [-]."""
+CENTRED_AXIS_MIN_SPEED_MPS = 1e-9
+"""Below this speed a centred ellipse's axis falls back to the lane direction [m/s]."""
+FOCAL_AXIS_MIN_SPEED_MPS = 1e-12
+"""Below this speed a focal ellipse's axis falls back to the lane direction [m/s] (its
+eccentricity has faded to 0 long before, see `v_fade_mps`)."""
+TINY_M = 1e-12
+"""Floor of a distance used as a divisor [m]."""
+CORRIDOR_RAMP_M = 0.5
+"""A car's in-path weight falls from 1 to 0 over this much lateral gap beyond
+`corridor_margin_m` [m]."""
+MIN_ROOM_M = 0.1
+"""Floor of the room left to stop in, so the braking need stays finite [m]."""
+MIN_STEER_SPEED_MPS = 1.0
+"""Steering and the pursuit look-ahead treat slower speeds as this [m/s]."""
+MAX_HEADING_OFFSET_RAD = math.pi / 4
+"""Largest heading reference off the lane direction [rad]."""
+VEHICLE_LENGTH_M = 5.0
+"""highway-env's AbstractLane.VEHICLE_LENGTH: the tolerance before a lane's start [m]."""
+NO_LANE = -1
+"""A lane position meaning none (no target, no origin, not seeking)."""
+OFF_ROAD = -1
+"""`StepResult.lane` when the ego is no longer on the road lengthwise."""
+BAD_EGO_ROW = -2
+"""`StepResult.lane` when the observation's ego row is absent or not finite."""
+
+# Columns of a road table (`scene.Road.straight`): one row per lane of a straight road.
+START_X, START_Y, DIR_X, DIR_Y, LAT_X, LAT_Y, LENGTH, WIDTH, SPEED_LIMIT = range(9)
+
+CONFIG_DTYPE = np.dtype([("shape", np.int64), ("dt_s", np.float64),
+                         ("vehicle_length_m", np.float64)])
+"""An episode's constants: shape code, policy period [s], ego length [m]."""
+
+STATE_DTYPE = np.dtype([("t_s", np.float64), ("steering_rad", np.float64),
+                        ("target", np.int64), ("origin", np.int64),
+                        ("last_change_t_s", np.float64), ("seeking", np.int64),
+                        ("seek_since_s", np.float64)])
+"""An episode's state: time [s], last steering command [rad], and the lane selector's: the target
+lane, the lane a change under way started from, the time of the last change [s], the lane being
+sought and since when [s] (lanes as positions in the road's lanes, `NO_LANE` for none)."""
+
+
+def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarray:
+    """A one-element `CONFIG_DTYPE` array."""
+    return np.array([(shape, dt_s, vehicle_length_m)], dtype=CONFIG_DTYPE)
+
+
+def initial_state() -> np.ndarray:
+    """A one-element `STATE_DTYPE` array: t = 0, no steering, no target, no change yet, not
+    seeking."""
+    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, NO_LANE, -np.inf)], dtype=STATE_DTYPE)
+
+
+class LaneScene(NamedTuple):
+    """What `control_step` needs of a scene, in the ego lane's (s, d) frame.
+
+    ego_sd, ego_v (2,), obs_sd, obs_v (n, 2): positions [m] and velocities [m/s]; lane_d (k,):
+    each lane centre's offset from the ego lane's [m]; current: the ego's lane (position in the
+    road's lanes); lane_width_m, speed_limit_mps (inf for none) of the ego's lane; heading_rad:
+    the ego's; lane_heading_ahead_rad: the ego lane's `tau_pursuit_s` ahead; speed_mps: the
+    ego's speed.
+    """
+
+    ego_sd: np.ndarray
+    ego_v: np.ndarray
+    obs_sd: np.ndarray
+    obs_v: np.ndarray
+    lane_d: np.ndarray
+    current: int
+    lane_width_m: float
+    speed_limit_mps: float
+    heading_rad: float
+    lane_heading_ahead_rad: float
+    speed_mps: float
+
+
+class StepResult(NamedTuple):
+    """A step's answer: the ego's lane (or `OFF_ROAD`, `BAD_EGO_ROW`: then nothing was
+    computed), acceleration [m/s^2], steering [rad], target lane."""
+
+    lane: int
+    accel_mps2: float
+    steering_rad: float
+    target: int
+
+
+class Neighbours(NamedTuple):
+    """Closest cars ahead and behind in each candidate lane, arrays of shape (k,): bumper gaps
+    [m] (inf when there is none) and speeds along s [m/s] (inf ahead, 0 behind when none)."""
+
+    gap_front: np.ndarray
+    v_front: np.ndarray
+    gap_rear: np.ndarray
+    v_rear: np.ndarray
+
+
+def _jit(func):
+    """`njit` with numba's on-disk cache, or without it (one warning line) where no cache
+    folder can be written (a read-only install and no writable home)."""
+    try:
+        return njit(cache=True)(func)
+    except RuntimeError as exc:
+        if "no locator available" not in str(exc):
+            raise
+        if not _jit.warned:
+            sys.stderr.write("apf-highway: warning: no writable numba cache folder (set "
+                             "NUMBA_CACHE_DIR); compiling without a cache\n")
+            _jit.warned = True
+        return njit(func)
+
+
+_jit.warned = False
+
+
+# --- small shared formulas ----------------------------------------------------------------------
+@_jit
+def repulsion_intensity(eta):
+    """phi(eta) = 2 (1/eta - 1) / eta^2 inside the field (eta < 1), else 0 [-]."""
+    return 2.0 * (1.0 / eta - 1.0) / (eta * eta) if eta < 1.0 else 0.0
+
+
+@_jit
+def braking_need(closing_mps, room_m):
+    """Deceleration that absorbs a closing speed within a room: c^2 / (2 room) [m/s^2]."""
+    return closing_mps * closing_mps / (2 * room_m)
+
+
+@_jit
+def wrap_to_pi(angle):
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+@_jit
+def is_present(obs, i):
+    """Row i of an observation is a vehicle: presence above `PRESENCE_MIN`, every feature
+    finite."""
+    if not obs[i, 0] > PRESENCE_MIN:
+        return False
+    for j in range(obs.shape[1]):  # noqa: SIM110 (numba compiles no generator)
+        if not math.isfinite(obs[i, j]):
+            return False
+    return True
+
+
+# --- perception on straight roads ----------------------------------------------------------------
+@_jit
+def straight_coords(position, table):
+    """(s, d) [m] of a world position in each lane of a straight road table, (k, 2)."""
+    out = np.empty((table.shape[0], 2))
+    for k in range(table.shape[0]):
+        dx, dy = position[0] - table[k, START_X], position[1] - table[k, START_Y]
+        out[k, 0] = dx * table[k, DIR_X] + dy * table[k, DIR_Y]
+        out[k, 1] = dx * table[k, LAT_X] + dy * table[k, LAT_Y]
+    return out
+
+
+@_jit
+def _to_lane(x, y, vx, vy, start, direction, lateral, sd_out, v_out):
+    """One world position [m] and velocity [m/s] into a straight lane's (s, d) frame."""
+    dx, dy = x - start[0], y - start[1]
+    sd_out[0] = dx * direction[0] + dy * direction[1]
+    sd_out[1] = dx * lateral[0] + dy * lateral[1]
+    v_out[0] = vx * direction[0] + vy * direction[1]
+    v_out[1] = vx * lateral[0] + vy * lateral[1]
+
+
+@_jit
+def observation_frame(obs, start, direction, lateral):
+    """An observation in the frame of the straight lane through `start` [m] with unit `direction`
+    and `lateral` vectors. obs: float64 rows of `scene.FEATURES`, row 0 the ego (world), the
+    others relative to it; rows that are not `is_present` are dropped. Returns ego_sd (2,),
+    ego_v (2,), obs_sd (n, 2), obs_v (n, 2) [m, m/s], and the ego's world position (2,) [m],
+    heading [rad] and speed [m/s]."""
+    n = 0
+    for i in range(1, obs.shape[0]):
+        n += is_present(obs, i)
+    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
+    ego_sd, ego_v = np.empty(2), np.empty(2)
+    obs_sd, obs_v = np.empty((n, 2)), np.empty((n, 2))
+    _to_lane(ex, ey, evx, evy, start, direction, lateral, ego_sd, ego_v)
+    k = 0
+    for i in range(1, obs.shape[0]):
+        if is_present(obs, i):
+            _to_lane(obs[i, 1] + ex, obs[i, 2] + ey, obs[i, 3] + evx, obs[i, 4] + evy,
+                     start, direction, lateral, obs_sd[k], obs_v[k])
+            k += 1
+    return (ego_sd, ego_v, obs_sd, obs_v, np.array([ex, ey]), math.atan2(obs[0, 6], obs[0, 5]),
+            math.sqrt(evx * evx + evy * evy))
+
+
+@_jit
+def perceive_straight(obs, table, current):
+    """Perception on a straight road table. current: the ego's lane, or -1 to find it: the lane
+    whose centre is nearest, if the ego is on it lengthwise (from -VEHICLE_LENGTH_M to its end),
+    else `OFF_ROAD` is returned as the lane and the rest is unset. Returns the lane, lane_d (k,)
+    (each lane centre's offset from the ego lane's [m]) and `observation_frame` in that lane."""
+    coords = straight_coords(obs[0, 1:3], table)
+    if current < 0:
+        current = 0
+        for k in range(1, coords.shape[0]):
+            if abs(coords[k, 1]) < abs(coords[current, 1]):
+                current = k
+        if not -VEHICLE_LENGTH_M <= coords[current, 0] < table[current, LENGTH]:
+            current = OFF_ROAD
+    lane = max(current, 0)
+    lane_d = coords[lane, 1] - coords[:, 1]
+    frame = observation_frame(obs, table[lane, START_X:START_Y + 1],
+                              table[lane, DIR_X:DIR_Y + 1], table[lane, LAT_X:LAT_Y + 1])
+    return (current, lane_d, *frame)
+
+
+# --- obstacle fields (compiled form of `fields`) ----------------------------------------------
+@_jit
+def obstacle_terms(shape, s_ego, d_ego, lane_d, ego_v, obs_sd, obs_v, fp):
+    """Every obstacle's field at the ego (s_ego, d_ego) and at each lane centre (s_ego,
+    lane_d[k]) [m]. shape: a shape code; ego_v (2,), obs_sd, obs_v (n, 2) in the lane frame.
+
+    Returns eta (n,) and the total force F = sum k_rep phi(eta) grad eta (2,) at the ego, and the
+    total potential U = sum k_rep (1/eta - 1)^2 (k,) at each lane centre (`fields.geometry` +
+    `fields.obstacle_eta` + `repulsive_force` / `repulsive_potential` in one pass).
+    """
+    n = obs_sd.shape[0]
+    eta = np.empty(n)
+    force = np.zeros(2)
+    potential = np.zeros(lane_d.shape[0])
+    buffer_s = fp.buffer_s_m + fp.buffer_headway_s * max(ego_v[0], 0.0)
+    for i in range(n):
+        geo = one_geometry(shape, obs_v[i, 0], obs_v[i, 1], ego_v[0], ego_v[1], fp)
+        rs = s_ego - obs_sd[i, 0]
+        e, grad_s, grad_d = one_eta(rs, d_ego - obs_sd[i, 1], geo, buffer_s, fp)
+        phi = repulsion_intensity(e)
+        eta[i] = e
+        force[0] += fp.k_rep * phi * grad_s
+        force[1] += fp.k_rep * phi * grad_d
+        for k in range(lane_d.shape[0]):
+            e = one_eta(rs, lane_d[k] - obs_sd[i, 1], geo, buffer_s, fp)[0]
+            if e < 1.0:
+                potential[k] += fp.k_rep * (1.0 / e - 1.0) ** 2
+    return eta, force, potential
+
+
+@_jit
+def one_geometry(shape, vx, vy, ego_vs, ego_vd, fp):
+    """`fields.geometry` of one obstacle with velocity (vx, vy): (axis_s, axis_d, a, b, e, p,
+    focal)."""
+    if shape in (CIRCULAR, CENTRED_ELLIPSE):
+        speed = math.sqrt(vx * vx + vy * vy)
+        ux, uy = (vx / speed, vy / speed) if speed > CENTRED_AXIS_MIN_SPEED_MPS else (1.0, 0.0)
+        a, b = (fp.rho0_m, fp.rho0_m) if shape == CIRCULAR else (fp.centred_a_m, fp.centred_b_m)
+        return ux, uy, a, b, 0.0, 0.0, False
+    if shape == FOCAL_RELATIVE:  # the velocity relative to the ego
+        vx, vy = vx - ego_vs, vy - ego_vd
+    speed = math.sqrt(vx * vx + vy * vy)
+    fade = speed * speed / (speed * speed + fp.v_fade_mps * fp.v_fade_mps)
+    b = fp.b_m
+    poly = fp.poly_c1_s * speed + fp.poly_c2_s2pm * speed * speed
+    a = b + (fp.d_safe_m - b + fp.kv * poly) * fade
+    ux, uy = (vx / speed, vy / speed) if speed > FOCAL_AXIS_MIN_SPEED_MPS else (1.0, 0.0)
+    e = math.sqrt(min(max(1.0 - (b / a) ** 2, 0.0), 1.0))
+    return ux, uy, a, b, e, b * b / a, True
+
+
+@_jit
+def one_eta(rs, rd, geo, buffer_s, fp):
+    """`fields.obstacle_eta` of one obstacle at centre offset (rs, rd) [m]: (eta, d eta/ds,
+    d eta/dd); buffer_s: the minimum buffer's semi-axis along s [m]."""
+    ux, uy, a, b, e, p, focal = geo
+    excess_s, excess_d = abs(rs) - fp.length_m, abs(rd) - fp.width_m
+    gs = math.copysign(excess_s, rs) if excess_s > 0 else 0.0  # footprint_gap
+    gd = math.copysign(excess_d, rd) if excess_d > 0 else 0.0
+    if focal:
+        dist = math.sqrt(gs * gs + gd * gd)
+        eta = (dist - e * (gs * ux + gd * uy)) / p
+        inv = 1.0 / max(dist, TINY_M)
+        grad_s, grad_d = (gs * inv - e * ux) / p, (gd * inv - e * uy) / p
+    else:
+        qu, qn = (gs * ux + gd * uy) / a, (-gs * uy + gd * ux) / b
+        eta = math.hypot(qu, qn)
+        inv = 1.0 / max(eta, TINY_M)
+        grad_s = (qu / a * ux - qn / b * uy) * inv
+        grad_d = (qu / a * uy + qn / b * ux) * inv
+    if fp.buffer_s_m > 0 and fp.buffer_d_m > 0:  # buffer_eta
+        qs, qd = gs / buffer_s, gd / fp.buffer_d_m
+        eta_buffer = math.sqrt(qs * qs + qd * qd)
+        if eta_buffer < eta:
+            inv = 1.0 / max(eta_buffer, TINY_M)
+            eta, grad_s, grad_d = eta_buffer, qs / buffer_s * inv, qd / fp.buffer_d_m * inv
+    return (max(eta, fp.eta_min), grad_s if excess_s > 0 else 0.0,
+            grad_d if excess_d > 0 else 0.0)
+
+
+# --- what the cars in the path ask of the speed -------------------------------------------------
+@_jit
+def path_terms(ego_sd, v_s, obs_sd, obs_v, eta, d_target, fp, cp):
+    """What the cars in the ego's path ask of its speed, towards lane offset d_target [m].
+
+    A car's in-path weight is 1 up to `corridor_margin_m` of lateral gap (from the ego, or from
+    the target lane's centre), 0 from `CORRIDOR_RAMP_M` more. Returns (push, need): push = sum of
+    in-path weight x sign(r_s) x phi(eta) (k_long push is the obstacle braking [m/s^2]); need =
+    the deceleration [m/s^2, <= 0] that stops the ego `brake_gap_min_m` short of every in-path car
+    ahead it closes on (`braking_need`); 0 when there is none.
+    """
+    push = need = 0.0
+    for i in range(obs_sd.shape[0]):
+        rs = ego_sd[0] - obs_sd[i, 0]
+        gap_here = abs(ego_sd[1] - obs_sd[i, 1]) - fp.width_m
+        gap_target = abs(obs_sd[i, 1] - d_target) - fp.width_m
+        lateral_gap = max(min(gap_here, gap_target), 0.0)
+        weight = min(max(1.0 - (lateral_gap - cp.corridor_margin_m) / CORRIDOR_RAMP_M, 0.0),
+                     1.0)
+        e = eta[i]
+        if e < 1.0 and rs != 0.0:
+            push += repulsion_intensity(e) * math.copysign(weight, rs)
+        closing = v_s - obs_v[i, 0]
+        if rs < 0 and weight > 0 and closing > 0:
+            room = max(-rs - fp.length_m - cp.brake_gap_min_m, MIN_ROOM_M)
+            need = min(need, -braking_need(closing, room))
+    return push, need
+
+
+# --- lane selection (the policy in words: `lane_selection`) -----------------------------------
+@_jit
+def neighbours(s_ego, lane_d, obs_sd, obs_v, lane_width, fp):
+    """Leader and follower in each lane centred at lane_d (k,) [m], lanes `lane_width` [m] wide:
+    a car counts for every lane its footprint overlaps (so a car straddling two lanes blocks
+    both); gaps are bumper gaps (centre distance less the car length)."""
+    half_overlap = (lane_width + fp.width_m) / 2
+    k = lane_d.shape[0]
+    gap_front, v_front = np.full(k, np.inf), np.full(k, np.inf)
+    gap_rear, v_rear = np.full(k, np.inf), np.zeros(k)
+    for j in range(k):
+        best_front = best_rear = np.inf
+        for i in range(obs_sd.shape[0]):
+            if abs(obs_sd[i, 1] - lane_d[j]) >= half_overlap:
+                continue
+            ds = obs_sd[i, 0] - s_ego
+            if 0 <= ds < best_front:
+                best_front, v_front[j] = ds, obs_v[i, 0]
+            elif ds < 0 and -ds < best_rear:
+                best_rear, v_rear[j] = -ds, obs_v[i, 0]
+        gap_front[j], gap_rear[j] = best_front - fp.length_m, best_rear - fp.length_m
+    return Neighbours(gap_front, v_front, gap_rear, v_rear)
+
+
+@_jit
+def free_speed(nb, v_des, cp):
+    """Speed each lane allows [m/s]: v_des, or the leader's speed plus what the free gap buys
+    (gap beyond `safe_gap_min_m`, spread over `free_gap_time_s`), when the leader is within
+    `lookahead_m`."""
+    out = np.empty(nb.gap_front.shape[0])
+    for j in range(out.shape[0]):
+        limited = nb.v_front[j] + max(nb.gap_front[j] - cp.safe_gap_min_m, 0.0) / (
+            cp.free_gap_time_s)
+        out[j] = v_des if nb.gap_front[j] > cp.lookahead_m else min(v_des, limited)
+    return out
+
+
+@_jit
+def route_value(free, current, penalty_mps):
+    """Value of each lane as a route away from `current` [m/s]: the best free speed of that lane or
+    of a lane beyond it on the same side, less `penalty_mps` per extra lane to cross."""
+    value = free.copy()
+    for k in range(1, current):  # left of the ego: lane k - 1 lies beyond lane k
+        value[k] = max(value[k], value[k - 1] - penalty_mps)
+    for k in range(len(value) - 2, current, -1):  # right of the ego: lane k + 1 lies beyond
+        value[k] = max(value[k], value[k + 1] - penalty_mps)
+    return value
+
+
+@_jit
+def time_gap_share(closing, fade):
+    """Share of a lane-change time gap asked of a car whose gap to the ego closes at `closing`
+    [m/s] (negative: it opens): 1 for a gap that closes or holds, falling linearly to 0 for one
+    opening at `fade` [m/s] (an opening gap only grows; the minimum gap is still asked). Always 1
+    when fade is 0."""
+    if fade <= 0:
+        return 1.0
+    return min(max(1.0 + closing / fade, 0.0), 1.0)
+
+
+@_jit
+def gaps_asked(nb, j, v_ego, cp, committed=False):
+    """The bumper gaps [m] a change into lane j asks ahead and behind, and the speeds [m/s] at
+    which those gaps close (0 with no car). Each is `safe_gap_min_m` plus a time gap (ahead
+    `safe_gap_front_s` x v_ego, none for a change under way; behind `safe_gap_rear_s` x the
+    follower's speed) that fades for a car the ego pulls away from (`time_gap_share`)."""
+    closing_f = v_ego - nb.v_front[j] if math.isfinite(nb.gap_front[j]) else 0.0
+    closing_r = nb.v_rear[j] - v_ego if math.isfinite(nb.gap_rear[j]) else 0.0
+    front_share = 0.0 if committed else time_gap_share(closing_f, cp.safe_gap_front_fade_mps)
+    front = cp.safe_gap_min_m + front_share * cp.safe_gap_front_s * v_ego
+    rear = cp.safe_gap_min_m + time_gap_share(closing_r, cp.safe_gap_rear_fade_mps) * (
+        cp.safe_gap_rear_s * nb.v_rear[j])
+    return front, rear, closing_f, closing_r
+
+
+# The lane-change checks, in the order `lane_checks` returns them.
+FRONT_GAP, REAR_GAP, FRONT_CLOSING, REAR_CLOSING = range(4)
+
+
+@_jit
+def lane_checks(nb, j, v_ego, cp, committed=False):
+    """Lane j's lane-change checks, a tuple of 4 booleans: FRONT_GAP, REAR_GAP (the gaps at least
+    `gaps_asked`), FRONT_CLOSING, REAR_CLOSING (the closing speeds can be absorbed: the ego brakes
+    at most b_safe behind the new leader, the new follower likewise).
+
+    committed: for a change under way, the front time gap is not asked for (the ego's own braking
+    for its new leader restores it; asking for it would abort every change that accelerates)."""
+    g0 = cp.safe_gap_min_m
+    gap_f, gap_r = nb.gap_front[j], nb.gap_rear[j]
+    front_asked, rear_asked, closing_f, closing_r = gaps_asked(nb, j, v_ego, cp, committed)
+    front_gap, rear_gap = gap_f >= front_asked, gap_r >= rear_asked
+    front_closing = closing_f <= 0 or braking_need(
+        closing_f, max(gap_f - g0, MIN_ROOM_M)) <= cp.b_safe_mps2
+    rear_closing = closing_r <= 0 or braking_need(
+        closing_r, max(gap_r - g0, MIN_ROOM_M)) <= cp.b_safe_mps2
+    return front_gap, rear_gap, front_closing, rear_closing
+
+
+@_jit
+def is_safe(nb, v_ego, cp, committed=False):
+    """Safe to be in each lane now (k,): every check of `lane_checks` passes."""
+    safe = np.empty(nb.gap_front.shape[0], dtype=np.bool_)
+    for j in range(safe.shape[0]):
+        front_gap, rear_gap, front_closing, rear_closing = lane_checks(nb, j, v_ego, cp,
+                                                                       committed)
+        safe[j] = front_gap and rear_gap and front_closing and rear_closing
+    return safe
+
+
+@_jit
+def seek_speed(nb, k, v_ego, cp):
+    """Speed cap [m/s] that opens a gap behind lane k's leader, or inf when dropping back would
+    not make lane k safe (its front gap is fine, or it lacks room behind for the drop). The gaps
+    asked are those of `lane_checks`."""
+    front_asked, rear_asked, _, _ = gaps_asked(nb, k, v_ego, cp)
+    shortfall = front_asked - nb.gap_front[k]
+    if not math.isfinite(nb.gap_front[k]) or shortfall <= 0:
+        return np.inf
+    if nb.gap_rear[k] - shortfall < rear_asked:
+        return np.inf
+    return max(nb.v_front[k] - cp.seek_dv_mps, 0.0)
+
+
+@_jit
+def select_lane(st, current, nb, v_ego, lane_potential, emergency, cp):
+    """The lane to drive in (position) and the gap-seeking speed cap [m/s]; updates the selector
+    fields of the state record `st` (its `t_s` is the time now).
+
+    current: the ego's lane; lane_potential: (k,) U at each lane centre beside the ego;
+    emergency: braking at the limit cannot stop the ego short of the car ahead; then the neighbour
+    lane with the most room ahead among those safe for a change under way is taken at once (no
+    cooldown). A stored lane beyond this road's lanes (a new road segment) falls back to the
+    ego's lane.
+    """
+    k = nb.gap_front.shape[0]
+    t = st.t_s
+    target, origin = st.target, st.origin
+    if not 0 <= target < k:  # first step, or a road with fewer lanes
+        target, origin = current, (origin if origin < k else NO_LANE)
+    if target != current:  # a change under way: keep it while safe, else abort
+        if not is_safe(nb, v_ego, cp, True)[target] and origin >= 0:
+            target, origin = origin, NO_LANE
+        st.target, st.origin = target, origin
+        return target, np.inf
+    st.target, st.origin = target, NO_LANE
+    left, right = target - 1, target + 1
+    if emergency and cp.lane_change and cp.emergency_lane_change:
+        escape = is_safe(nb, v_ego, cp, True)  # each asks less than b_safe of the brakes
+        best = NO_LANE
+        for side in (left, right):
+            if 0 <= side < k and escape[side] and (
+                    best < 0 or nb.gap_front[side] > nb.gap_front[best]):
+                best = side
+        if best >= 0:
+            return _change(st, current, best), np.inf
+    if not cp.lane_change or t - st.last_change_t_s < cp.lane_change_cooldown_s:
+        return target, np.inf
+    safe = is_safe(nb, v_ego, cp, False)
+    value = free_speed(nb, cp.v_des_mps, cp)
+    if cp.gap_seek:
+        value = route_value(value, target, cp.lane_gain_mps)
+    cost_left, cost_right, cost_here = (_lane_cost(value, lane_potential, left, cp),
+                                        _lane_cost(value, lane_potential, right, cp),
+                                        _lane_cost(value, lane_potential, target, cp))
+    seeking = st.seeking if st.seeking < k else NO_LANE
+    by_cost = ((right, cost_right), (left, cost_left)) if right < k and (
+        left < 0 or cost_right < cost_left) else ((left, cost_left), (right, cost_right))
+    for side, cost in by_cost:
+        if 0 <= side < k and safe[side] and (
+                side == seeking or cost < cost_here - cp.lane_gain_mps):
+            return _change(st, current, side), np.inf
+    if not cp.gap_seek:
+        return target, np.inf
+    return current, _seek(st, current, nb, value, v_ego, seeking, cp)
+
+
+@_jit
+def _lane_cost(value, lane_potential, k, cp):
+    """cost_k = -value_k + lane_potential_gain * min(U_k, lane_potential_cap) [m/s]; 0 for a lane
+    off the road."""
+    if not 0 <= k < value.shape[0]:
+        return 0.0
+    return -value[k] + cp.lane_potential_gain * min(lane_potential[k], cp.lane_potential_cap)
+
+
+@_jit
+def _change(st, current, k):
+    """Start a change from `current` to lane k now; returns k."""
+    st.target, st.origin, st.last_change_t_s, st.seeking = k, current, st.t_s, NO_LANE
+    return k
+
+
+@_jit
+def _seek(st, current, nb, value, v_ego, seeking, cp):
+    """Gap seeking, when no change is possible now: a faster route blocked beside the ego
+    (judged by speed alone: its potential is high *because* of the blocking car) -> drop back
+    into the gap behind, changing as soon as that lane is safe. Seeking starts when the ego's
+    lane is slow by its free speed, and goes on while the route beats the ego's leader's speed
+    (the gap the ego opens while dropping back raises its free speed, not its leader's), for at
+    most `seek_timeout_s`; after it ends, one step passes before a new start. The ego drops back
+    only once a seek has lasted `seek_patience_s` (most blocks clear by themselves: the car
+    beside is passed or pulls away). Returns the speed cap [m/s] (inf when not dropping back)."""
+    t = st.t_s
+    if seeking >= 0:
+        keep = value[seeking] > min(nb.v_front[current], cp.v_des_mps) + cp.lane_gain_mps
+        if not keep or t - st.seek_since_s > cp.seek_timeout_s:
+            st.seeking = NO_LANE
+            return np.inf
+    elif st.seeking < 0:  # (a seek on a lane this road does not have ends here)
+        for side in (current - 1, current + 1):
+            if 0 <= side < value.shape[0] and value[side] > value[current] + cp.lane_gain_mps and (
+                    seeking < 0 or value[side] > value[seeking]):
+                seeking = side
+        if seeking >= 0:
+            st.seek_since_s = t
+    st.seeking = seeking
+    if seeking < 0 or t - st.seek_since_s < cp.seek_patience_s:
+        return np.inf
+    return seek_speed(nb, seeking, v_ego, cp)
+
+
+# --- commands -----------------------------------------------------------------------------------
+@_jit
+def lane_attraction(d_m, d_ref_m, rp):
+    """Lateral speed towards the reference offset: -k_lane (d - d_ref) [m/s] (the potential
+    U_lane = k_lane (d - d_ref)^2 / 2 per unit lateral speed gain)."""
+    return -rp.k_lane * (d_m - d_ref_m)
+
+
+@_jit
+def edge_barrier(d_m, d_min_m, d_max_m, half_width_m, rp):
+    """Lateral speed pushing the car back inside [d_min, d_max] (the road's edges) [m/s]: zero
+    while the car's side is more than `edge_margin_m` inside the edge, then linear in the
+    intrusion with gain k_edge."""
+    low = d_min_m + half_width_m + rp.edge_margin_m
+    high = d_max_m - half_width_m - rp.edge_margin_m
+    return rp.k_edge * (max(low - d_m, 0.0) - max(d_m - high, 0.0))
+
+
+@_jit
+def desired_speed(v_mps, v_des_mps, rp):
+    """Acceleration towards the desired speed: k_speed (v_des - v) [m/s^2]."""
+    return rp.k_speed * (v_des_mps - v_mps)
+
+
+@_jit
+def longitudinal(v_s, v_des, push, need, dt, rp, cp):
+    """Acceleration [m/s^2]: goal term towards v_des [m/s] + k_long x the in-path repulsion
+    `push`, capped by braking authority (once the braking need `need` [m/s^2] exceeds
+    `brake_engage_mps2`, brake at least that hard); never below a standstill."""
+    accel = desired_speed(v_s, v_des, rp) + cp.k_long * push
+    accel = min(max(accel, -cp.b_max_mps2), cp.a_max_mps2)
+    if need < -cp.brake_engage_mps2:
+        accel = min(accel, need)
+    accel = max(accel, -cp.b_max_mps2)
+    # Never reverse: brake at most to a standstill within one policy step dt [s] (highway-env's
+    # cars keep integrating a negative speed, and a reversing ego with steering turns across the
+    # road).
+    return max(accel, min(-v_s / dt, cp.a_max_mps2))
+
+
+@_jit
+def steering_command(d_ego, d_target, force_d, d_min, d_max, speed, heading, lane_heading_ahead,
+                     steering_prev, dt, vehicle_length, fp, rp, cp):
+    """Steering angle [rad] from the lateral terms (lane attraction towards d_target, the
+    obstacles' lateral force, capped at `max_in_lane_offset_m` of shift, and the road-edge
+    barrier between d_min and d_max [m]) -> lateral speed -> heading reference -> the kinematic
+    bicycle model, with steering and steering-rate limits."""
+    max_push = rp.k_lane * rp.max_in_lane_offset_m
+    v_lat = (lane_attraction(d_ego, d_target, rp) + min(max(force_d, -max_push), max_push)
+             + edge_barrier(d_ego, d_min, d_max, fp.width_m / 2, rp))
+    speed = max(speed, MIN_STEER_SPEED_MPS)
+    offset = math.asin(min(max(v_lat / speed, -1.0), 1.0))
+    heading_ref = lane_heading_ahead + min(max(offset, -MAX_HEADING_OFFSET_RAD),
+                                           MAX_HEADING_OFFSET_RAD)
+    heading_rate = cp.kp_heading * wrap_to_pi(heading_ref - heading)
+    slip = math.asin(min(max(vehicle_length / 2 / speed * heading_rate, -1.0), 1.0))
+    steering = min(max(math.atan(2 * math.tan(slip)), -cp.steer_max_rad), cp.steer_max_rad)
+    max_step = cp.steer_rate_radps * dt
+    return min(max(steering, steering_prev - max_step), steering_prev + max_step)
+
+
+# --- the step -----------------------------------------------------------------------------------
+@_jit
+def control_step(scene, config, state, field, road, controller):
+    """One policy step for a `LaneScene`: fields, path terms, lane selection, commands. Advances
+    the state record (`state[0]`: clock, last steering, selector). config: `CONFIG_DTYPE` array;
+    field, road, controller: the `Params` sections' `.record` arrays. Returns a `StepResult`."""
+    fp, rp, cp = field[0], road[0], controller[0]
+    cf, st = config[0], state[0]
+    ego_sd, ego_v, lane_d, current = scene.ego_sd, scene.ego_v, scene.lane_d, scene.current
+    eta, force, lane_potential = obstacle_terms(cf.shape, ego_sd[0], ego_sd[1], lane_d, ego_v,
+                                                scene.obs_sd, scene.obs_v, fp)
+    push, need = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta, lane_d[current],
+                            fp, cp)
+    nb = neighbours(ego_sd[0], lane_d, scene.obs_sd, scene.obs_v, scene.lane_width_m, fp)
+    target, speed_cap = select_lane(st, current, nb, ego_v[0], lane_potential,
+                                    need < -cp.b_max_mps2, cp)
+    if target != current:
+        push, need = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
+                                lane_d[target], fp, cp)
+    v_des = min(cp.v_des_mps, scene.speed_limit_mps, speed_cap)
+    accel = longitudinal(ego_v[0], v_des, push, need, cf.dt_s, rp, cp)
+    half_width = scene.lane_width_m / 2
+    d_min, d_max = lane_d.min() - half_width, lane_d.max() + half_width  # road edges
+    steer = steering_command(ego_sd[1], lane_d[target], force[1], d_min, d_max, scene.speed_mps,
+                             scene.heading_rad, scene.lane_heading_ahead_rad, st.steering_rad,
+                             cf.dt_s, cf.vehicle_length_m, fp, rp, cp)
+    st.steering_rad = steer
+    st.t_s += cf.dt_s
+    return StepResult(current, accel, steer, target)
+
+
+@_jit
+def straight_step(obs, table, config, state, field, road, controller):
+    """The whole policy step on a straight road table: `perceive_straight`, then `control_step`.
+    Returns a `StepResult` whose lane is `OFF_ROAD` when the ego is no longer on this road
+    lengthwise, `BAD_EGO_ROW` when the ego row of `obs` is absent or not finite (then the state
+    is untouched and the caller takes the checked Python path)."""
+    if not (obs[0, 0] > PRESENCE_MIN and np.isfinite(obs[0]).all()):
+        return StepResult(BAD_EGO_ROW, 0.0, 0.0, NO_LANE)
+    lane, lane_d, ego_sd, ego_v, obs_sd, obs_v, _, heading, speed = perceive_straight(obs, table,
+                                                                                      -1)
+    if lane < 0:
+        return StepResult(OFF_ROAD, 0.0, 0.0, NO_LANE)
+    scene = LaneScene(ego_sd, ego_v, obs_sd, obs_v, lane_d, lane, table[lane, WIDTH],
+                      table[lane, SPEED_LIMIT], heading,
+                      math.atan2(table[lane, DIR_Y], table[lane, DIR_X]), speed)
+    return control_step(scene, config, state, field, road, controller)
