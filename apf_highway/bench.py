@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
+import signal
 import sys
 import time
 import tomllib
@@ -24,6 +26,8 @@ from apf_highway.store import ResultsStore, canonical_params
 
 EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "env", "workers",
                    "backend", "description")
+MAX_SEEDS = 1_000_000
+"""The most seeds one experiment may name."""
 ENV_KEY_PREFIX = "env."
 """Env config keys stand in a row's `params` as `env.KEY`, beside the parameter overrides."""
 
@@ -58,6 +62,8 @@ class Experiment:
             env_config = check_env_config(env, self.env_config)
             env_part = {f"{ENV_KEY_PREFIX}{k}": v for k, v in env_config.items()}
             for density in self.densities:
+                if density is not None and "vehicles_density" not in default_config(env):
+                    raise UsageError(f"{env} has no vehicles_density; drop the density for it")
                 dens = density if density is not None else default_config(env).get(
                     "vehicles_density", 0.0)
                 for overrides in self.grid():
@@ -94,11 +100,14 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     try:
         if ":" in text:
             lo, hi = (int(p) for p in text.split(":", 1))
-            seeds = tuple(range(lo, hi))
+            seeds = range(lo, hi)
         else:
             seeds = tuple(int(p) for p in text.split(",") if p.strip())
     except ValueError:
         raise UsageError(f"--seeds {text!r} is not A:B or a comma list of integers") from None
+    if len(seeds) > MAX_SEEDS:
+        raise UsageError(f"--seeds {text!r} names {len(seeds)} seeds; at most {MAX_SEEDS}")
+    seeds = tuple(seeds)
     if not seeds:
         raise UsageError(f"--seeds {text!r} is empty; use A:B with A < B, e.g. 1000:1020")
     if any(s < 0 for s in seeds):
@@ -128,7 +137,7 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
                 data = tomllib.load(fh)
         except OSError as exc:
             raise UsageError(f"cannot read experiment file {path}: {exc.strerror}") from None
-        except tomllib.TOMLDecodeError as exc:
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise UsageError(f"malformed experiment file {path}: {exc}") from None
         unknown = set(data) - set(EXPERIMENT_KEYS)
         if unknown:
@@ -146,6 +155,9 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
         exp = replace(exp, controllers=tuple(_as_list(merged["controllers"])))
     if "seeds" in merged:
         seeds = merged["seeds"]
+        if not isinstance(seeds, str | list) or (isinstance(seeds, list) and not all(
+                isinstance(x, int) and not isinstance(x, bool) for x in seeds)):
+            raise UsageError(f"seeds {seeds!r} must be \"A:B\" or a list of integers")
         exp = replace(exp, seeds=parse_seeds(seeds if isinstance(seeds, str)
                                              else ",".join(map(str, seeds))))
     if "densities" in merged:
@@ -160,12 +172,27 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
             sweep[key] = values
     for key, values in data.get("sweep", {}).items():
         split_key(key)
+        if key in fixed or key in sweep:
+            raise UsageError(f"{key} is both set and swept; give it in one place")
         sweep[key] = parse_values(key, values)
     env_config = {**data.get("env", {}), **(overrides.get("env") or {})}
     exp = replace(exp, fixed=fixed, sweep=sweep, env_config=env_config,
                   description=data.get("description", ""))
     _check_names(exp)
+    _check_unique(exp)
     return exp, {"workers": merged.get("workers"), "backend": merged.get("backend")}
+
+
+def _check_unique(exp: Experiment) -> None:
+    """Refuse an empty or repeated env, controller, seed or density: a repeat would run twice
+    for one stored row."""
+    for name, values in (("envs", exp.envs), ("controllers", exp.controllers),
+                         ("seeds", exp.seeds), ("densities", exp.densities)):
+        if not values:
+            raise UsageError(f"{name} is empty; name at least one")
+        repeated = sorted({str(v) for v in values if list(values).count(v) > 1})
+        if repeated:
+            raise UsageError(f"{name} repeats {', '.join(repeated)}")
 
 
 def _as_list(value) -> list:
@@ -173,12 +200,14 @@ def _as_list(value) -> list:
 
 
 def _density(value) -> float:
+    if isinstance(value, bool):
+        raise UsageError(f"density {value!r} is not a number")
     try:
         d = float(value)
     except (TypeError, ValueError):
         raise UsageError(f"--density {value!r} is not a number") from None
-    if not d > 0:
-        raise UsageError(f"--density {value!r} must be > 0")
+    if not (d > 0 and math.isfinite(d)):
+        raise UsageError(f"--density {value!r} must be a finite number > 0")
     return d
 
 
@@ -252,12 +281,16 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
     from apf_highway.exports import write_exports
 
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {str(out)!r} is a file, not a folder")
     if workers is None:
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise UsageError(f"workers {workers!r} must be an integer >= 1")
     if backend not in ("local", "ray"):
         raise UsageError(f"backend {backend!r} is unknown; valid: local, ray")
+    if ray_address and backend != "ray":
+        raise UsageError("--ray-address needs --backend ray")
     specs = list(exp.specs())  # validates every combination before anything is written
     fingerprint = exp.fingerprint()
     with ResultsStore(out / "results.sqlite") as store:
@@ -283,11 +316,34 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
             "wall_s": wall}
 
 
+def _worker_init() -> None:
+    """In each pool worker: die with the parent (Linux parent-death signal; a killed bench
+    leaves no worker behind), and take SIGTERM's default action again (the CLI's handler that
+    turns it into Ctrl-C is for the parent)."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C for the pool
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):  # not Linux: the pipe to the parent still ends the worker
+        pass
+    if os.getppid() == 1:  # the parent died before the signal was armed
+        os._exit(1)
+
+
+PR_SET_PDEATHSIG = 1
+"""Linux prctl option: the signal a process gets when its parent dies."""
+
+
 def _run_local(todo: list, workers: int, _address) -> Iterable:
-    if workers == 1 or len(todo) <= 1:
+    workers = min(workers, len(todo))  # never more processes than episodes
+    if workers <= 1:
         yield from map(_run_one, todo)
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
+    try:
         pending = {pool.submit(_run_one, item) for item in todo[: 2 * workers]}
         queue = iter(todo[2 * workers:])
         while pending:
@@ -297,6 +353,11 @@ def _run_local(todo: list, workers: int, _address) -> Iterable:
                 nxt = next(queue, None)
                 if nxt is not None:
                     pending.add(pool.submit(_run_one, nxt))
+        pool.shutdown()
+    finally:  # interrupted: the finished episodes are stored already; stop the rest now
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _run_ray(todo: list, workers: int, address: str | None) -> Iterable:

@@ -29,6 +29,8 @@ def _set_pairs(items: list[str] | None) -> dict[str, str]:
     for item in items or []:
         key, value = parse_assignment(item)
         split_key(key)
+        if key in pairs:
+            raise UsageError(f"--set {key} is given twice")
         pairs[key] = value
     return pairs
 
@@ -83,6 +85,8 @@ def cmd_bench(args) -> int:
     flags = {"envs": args.env, "controllers": args.controllers, "seeds": args.seeds,
              "densities": args.density, "set": _sweep_pairs(args.set),
              "env": _env_pairs(args.env_set) or None}
+    if not args.out.strip():
+        raise UsageError("--out '' names no folder")
     exp, options = load_experiment(args.experiment, flags)
     workers = args.workers if args.workers is not None else options.get("workers")
     backend = args.backend or options.get("backend") or "local"
@@ -93,7 +97,11 @@ def cmd_bench(args) -> int:
     summary = Path(args.out) / "summary.md"
     if summary.exists() and not args.quiet:
         print(summary.read_text(), end="")
-    return 1 if result["failed"] else 0
+    if result["failed"]:
+        print(f"apf-highway: {result['failed']} episodes failed; their errors are in "
+              f"{Path(args.out) / 'failures.csv'}", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _env_pairs(items: list[str] | None) -> dict[str, str]:
@@ -116,7 +124,13 @@ def _sweep_pairs(items: list[str] | None) -> dict[str, str] | None:
 
     if not items:
         return None
-    return dict(parse_assignment(i) for i in items)
+    pairs = {}
+    for item in items:
+        key, value = parse_assignment(item)
+        if key in pairs:
+            raise UsageError(f"--set {key} is given twice")
+        pairs[key] = value
+    return pairs
 
 
 def cmd_paper(args) -> int:

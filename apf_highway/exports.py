@@ -26,20 +26,38 @@ SUMMARY_COLUMNS = ("controller", "env", "density", "params", "episodes", "collis
                    "rms_jerk_mps3", "lane_changes", "controller_us", "env_step_us")
 
 
-def atomic_write_text(path: Path, text: str) -> None:
+def _file_mode() -> int:
+    """The mode a new file gets under the process's umask (mkstemp's own is 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def _atomic(path: Path, suffix: str, write) -> None:
+    """write(temporary path) in the same folder, then rename it over `path`; the temporary file
+    is removed when writing fails (a full disk, an interrupt)."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", newline="") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.chmod(tmp, _file_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    def write(tmp):
+        with open(tmp, "w", newline="") as fh:
+            fh.write(text)
+
+    _atomic(path, ".tmp", write)
 
 
 def atomic_save_figure(fig, path: Path) -> None:
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
-    os.replace(tmp, path)
+    _atomic(path, ".png", lambda tmp: fig.savefig(tmp, dpi=110, bbox_inches="tight"))
 
 
 def csv_text(rows: list[dict], columns: tuple[str, ...]) -> str:

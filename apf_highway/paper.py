@@ -16,6 +16,7 @@ import numpy as np
 
 from apf_highway.errors import UsageError
 from apf_highway.exports import atomic_save_figure, atomic_write_text, csv_text, markdown_table
+from apf_highway.fields import SHAPES
 from apf_highway.params import FieldParams
 from apf_highway.pointrobot import Obstacle, Robot, path_metrics, simulate
 
@@ -40,12 +41,60 @@ def load_scenarios(path: Path | None = None) -> dict:
         raise UsageError(f"malformed scenario file {path}: {exc}") from None
 
 
+MAX_STEPS = 1_000_000
+"""The most time steps one point-robot run may take (t_max / dt)."""
+
+
+def check_scenarios(data: dict, where: str = "scenario file") -> None:
+    """Refuse a scenario file that cannot run, with one line: unknown or bad [robot] keys
+    (dt > 0, t_max > 0, at most MAX_STEPS steps), no figures, a figure without id, obstacles
+    or variants, an unknown shape, a K_v sweep naming a missing figure."""
+    import math
+
+    robot = data.get("robot", {})
+    known = {f.name for f in dataclasses.fields(Robot)}
+    unknown = set(robot) - known
+    if unknown:
+        raise UsageError(f"{where}: unknown [robot] key(s) {', '.join(sorted(unknown))}; "
+                         f"valid: {', '.join(sorted(known))}")
+    for key, value in robot.items():
+        if isinstance(value, bool) or not isinstance(value, int | float) or not (
+                math.isfinite(value) and value > 0):
+            raise UsageError(f"{where}: [robot] {key} = {value!r} must be a number > 0")
+    r = Robot(**robot)
+    if r.t_max / r.dt > MAX_STEPS:
+        raise UsageError(f"{where}: [robot] t_max / dt = {r.t_max / r.dt:g} steps; at most "
+                         f"{MAX_STEPS}")
+    for key in ("start", "goal"):
+        if not (isinstance(data.get(key), list) and len(data[key]) == 2):
+            raise UsageError(f"{where}: '{key}' must be a point [x, y]")
+    figures = data.get("figure")
+    if not isinstance(figures, list) or not figures:
+        raise UsageError(f"{where}: no [[figure]] tables")
+    for k, figure in enumerate(figures):
+        for key in ("id", "title", "obstacles", "variants"):
+            if key not in figure:
+                raise UsageError(f"{where}: figure {figure.get('id', k + 1)} has no '{key}'")
+        for variant in figure["variants"]:
+            if variant.get("shape") not in SHAPES:
+                raise UsageError(f"{where}: figure {figure['id']}: unknown shape "
+                                 f"{variant.get('shape')!r}; valid: {', '.join(SHAPES)}")
+            if "label" not in variant:
+                raise UsageError(f"{where}: figure {figure['id']}: a variant has no 'label'")
+    sweep = data.get("kv_sweep")
+    if sweep and sweep.get("figure") not in {f["id"] for f in figures}:
+        raise UsageError(f"{where}: kv_sweep names figure {sweep.get('figure')!r}, which is not "
+                         "in the file")
+
+
 def _field_params(base: dict, kv: float | None) -> FieldParams:
     known = {f.name for f in dataclasses.fields(FieldParams)}
     unknown = set(base) - known
     if unknown:
         raise UsageError(f"unknown [field] key(s) {', '.join(sorted(unknown))} in the scenario "
                          "file")
+    if any(isinstance(v, bool) or not isinstance(v, int | float) for v in base.values()):
+        raise UsageError("[field] values in the scenario file must be numbers")
     values = {k: float(v) for k, v in base.items()}
     if kv is not None:
         values["kv"] = float(kv)
@@ -72,6 +121,10 @@ def run_paper(out: Path, scenarios: Path | None = None) -> Path:
     from apf_highway import paper_plots
 
     data = load_scenarios(scenarios)
+    check_scenarios(data, str(scenarios) if scenarios else "the packaged scenario file")
+    for figure in data["figure"]:  # every field parameter set, before anything runs
+        for variant in figure["variants"]:
+            _field_params(data.get("field", {}), variant.get("kv"))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []

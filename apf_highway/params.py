@@ -183,9 +183,8 @@ class Params:
         by_section: dict[str, dict[str, Any]] = {}
         for dotted, raw in overrides.items():
             section, key = split_key(dotted)
-            cls = type(getattr(self, section))
-            ftype = {f.name: f.type for f in dataclasses.fields(cls)}[key]
-            by_section.setdefault(section, {})[key] = _coerce(dotted, raw, ftype)
+            by_section.setdefault(section, {})[key] = _coerce(dotted, raw,
+                                                              _field_types()[section][key])
         changes = {s: dataclasses.replace(getattr(self, s), **kv) for s, kv in by_section.items()}
         return dataclasses.replace(self, **changes)
 
@@ -193,14 +192,23 @@ class Params:
 SECTIONS = ("field", "road", "controller")
 
 
+@functools.cache
+def _field_types() -> dict[str, dict[str, Any]]:
+    """section -> field name -> declared type (built once: sweeps look keys up per episode)."""
+    return {s: {f.name: f.type for f in dataclasses.fields(type(getattr(Params(), s)))}
+            for s in SECTIONS}
+
+
 def all_keys() -> list[str]:
     """Every valid `section.key`."""
-    return [f"{s}.{f.name}" for s in SECTIONS
-            for f in dataclasses.fields(type(getattr(Params(), s)))]
+    return [f"{s}.{name}" for s, types in _field_types().items() for name in types]
 
 
 def split_key(dotted: str) -> tuple[str, str]:
     """Check `section.key` against the dataclasses; UsageError with a suggestion otherwise."""
+    section, _, key = dotted.partition(".")
+    if key in _field_types().get(section, ()):
+        return section, key
     keys = all_keys()
     if dotted not in keys:
         close = difflib.get_close_matches(dotted, keys, n=1, cutoff=0.6)
@@ -236,8 +244,7 @@ def normalise_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
     out = {}
     for dotted, raw in overrides.items():
         section, key = split_key(dotted)
-        ftype = {f.name: f.type for f in dataclasses.fields(type(getattr(Params(), section)))}[key]
-        out[dotted] = _coerce(dotted, raw, ftype)
+        out[dotted] = _coerce(dotted, raw, _field_types()[section][key])
     return out
 
 

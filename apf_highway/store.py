@@ -11,8 +11,11 @@ import json
 import sqlite3
 from pathlib import Path
 
+from apf_highway.errors import UsageError
 from apf_highway.metrics import EpisodeMetrics
 
+TOOL = "apf-highway"
+"""The `meta` row that marks a store as ours."""
 METRIC_COLUMNS = tuple(EpisodeMetrics.__dataclass_fields__)
 KEY_COLUMNS = ("controller", "env", "density", "params", "seed")
 
@@ -39,8 +42,23 @@ class ResultsStore:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.db = sqlite3.connect(self.path, timeout=30)
+        try:
+            tables = {r[0] for r in self.db.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        except sqlite3.DatabaseError:
+            self.db.close()
+            raise UsageError(f"{self.path} is not an apf-highway results store") from None
+        if tables and not ({"episodes", "meta"} <= tables and self._is_ours()):
+            self.db.close()
+            raise UsageError(f"{self.path} holds another program's tables "
+                             f"({', '.join(sorted(tables))}); use another --out")
         self.db.executescript(_SCHEMA)
+        self.db.execute("INSERT OR IGNORE INTO meta VALUES ('tool', ?)", (TOOL,))
         self.db.commit()
+
+    def _is_ours(self) -> bool:
+        row = self.db.execute("SELECT value FROM meta WHERE key = 'tool'").fetchone()
+        return row is not None and row[0] == TOOL
 
     def __enter__(self) -> ResultsStore:
         return self

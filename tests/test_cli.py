@@ -1,6 +1,7 @@
 """The CLI as a user runs it (subprocess): bad input -> exit 2, one line, no traceback."""
 
 import json
+import sqlite3
 import subprocess
 import sys
 
@@ -31,7 +32,7 @@ BAD_INPUTS = [
     (["bench", "--controllers", "focal,idm-mobil", "--out", "{tmp}/o"],
      "unknown controller 'focal'"),
     (["bench", "--set", "field.b_m=1,-2", "--out", "{tmp}/o"], "field.b_m=-2.0 is out of range"),
-    (["bench", "--density", "-1", "--out", "{tmp}/o"], "must be > 0"),
+    (["bench", "--density", "-1", "--out", "{tmp}/o"], "must be a finite number > 0"),
     (["bench", "--seeds", "0:1"], "the following arguments are required: --out"),
     (["bench", "{tmp}/workers.toml", "--out", "{tmp}/o"], "workers 'two' must be an integer"),
     (["bench", "{tmp}/settable.toml", "--out", "{tmp}/o"], "'set' must be a table"),
@@ -50,6 +51,29 @@ BAD_INPUTS = [
      "duration=True must be like its default"),
     (["bench", "{tmp}/envtable.toml", "--out", "{tmp}/o"], "unknown highway-fast-v0 config key"),
     (["episode", "--video", "{tmp}/clip.txt"], "--video"),
+    (["bench", "--density", "inf", "--seeds", "0:1", "--out", "{tmp}/o"], "finite number > 0"),
+    (["bench", "{tmp}/intseeds.toml", "--out", "{tmp}/o"], "must be \"A:B\" or a list"),
+    (["bench", "{tmp}/binary.toml", "--out", "{tmp}/o"], "malformed experiment file"),
+    (["bench", "{tmp}/truedensity.toml", "--out", "{tmp}/o"], "density True is not a number"),
+    (["bench", "{tmp}/setsweep.toml", "--out", "{tmp}/o"], "both set and swept"),
+    (["bench", "--seeds", "0:1", "--out", "{tmp}/afile"], "is a file, not a folder"),
+    (["bench", "--seeds", "0:1", "--out", ""], "names no folder"),
+    (["bench", "--seeds", "0:1", "--set", "field.kv=0.1", "--set", "field.kv=0.2", "--out",
+      "{tmp}/o"], "--set field.kv is given twice"),
+    (["bench", "--seeds", "1,1", "--out", "{tmp}/o"], "seeds repeats 1"),
+    (["bench", "--controllers", ",", "--seeds", "0:1", "--out", "{tmp}/o"],
+     "controllers is empty"),
+    (["bench", "--seeds", "0:1", "--ray-address", "x:1", "--out", "{tmp}/o"],
+     "--ray-address needs --backend ray"),
+    (["bench", "--env", "roundabout-v0", "--density", "1", "--seeds", "0:1", "--out", "{tmp}/o"],
+     "roundabout-v0 has no vehicles_density"),
+    (["bench", "--seeds", "0:10000000000", "--out", "{tmp}/o"], "at most 1000000"),
+    (["bench", "--seeds", "0:1", "--out", "{tmp}/foreign"], "holds another program's tables"),
+    (["paper", "--experiment", "{tmp}/dt0.toml", "--out", "{tmp}/p"], "dt = 0 must be a number"),
+    (["paper", "--experiment", "{tmp}/robotkey.toml", "--out", "{tmp}/p"],
+     "unknown [robot] key(s) speed"),
+    (["paper", "--experiment", "{tmp}/shape.toml", "--out", "{tmp}/p"], "unknown shape 'oval'"),
+    (["paper", "--experiment", "{tmp}/nofigure.toml", "--out", "{tmp}/p"], "no [[figure]]"),
 ]
 
 
@@ -63,6 +87,22 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, message):
     (tmp_path / "workers.toml").write_text('workers = "two"\nseeds = "0:1"\n')
     (tmp_path / "settable.toml").write_text('set = 5\n')
     (tmp_path / "envtable.toml").write_text('seeds = "0:1"\n[env]\nlanse_count = 3\n')
+    (tmp_path / "intseeds.toml").write_text("seeds = 1000\n")
+    (tmp_path / "binary.toml").write_bytes(bytes(range(256)))
+    (tmp_path / "truedensity.toml").write_text('seeds = "0:1"\ndensities = [true]\n')
+    (tmp_path / "setsweep.toml").write_text(
+        'seeds = "0:1"\n[set]\n"field.kv" = 0.2\n[sweep]\n"field.kv" = [0.1, 0.3]\n')
+    (tmp_path / "afile").write_text("")
+    (tmp_path / "foreign").mkdir()
+    sqlite3.connect(tmp_path / "foreign" / "results.sqlite").execute("CREATE TABLE t (x)")
+    scene = 'start = [0.0, 0.0]\ngoal = [10.0, 0.0]\n'
+    figure = ('[[figure]]\nid = "f"\ntitle = "t"\nobstacles = []\n'
+              'variants = [{label = "a", shape = "%s"}]\n')
+    (tmp_path / "dt0.toml").write_text(scene + "[robot]\ndt = 0\n" + figure % "circular")
+    (tmp_path / "robotkey.toml").write_text(scene + "[robot]\nspeed = 1\n"
+                                            + figure % "circular")
+    (tmp_path / "shape.toml").write_text(scene + figure % "oval")
+    (tmp_path / "nofigure.toml").write_text(scene)
     code = main([a.replace("{tmp}", str(tmp_path)) for a in args])
     out, err = capsys.readouterr()
     assert code == 2, err
@@ -71,6 +111,11 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, message):
     assert message in lines[0]
     assert "Traceback" not in err + out
     assert not (tmp_path / "o").exists()  # nothing was written
+    assert not (tmp_path / "p").exists()
+    if (tmp_path / "foreign" / "results.sqlite").exists():  # another program's file untouched
+        tables = sqlite3.connect(tmp_path / "foreign" / "results.sqlite").execute(
+            "SELECT name FROM sqlite_master").fetchall()
+        assert tables == [("t",)]
 
 
 def test_the_console_script_reports_bad_input_in_one_line_too():
@@ -123,3 +168,50 @@ def test_interrupted_bench_keeps_finished_rows_and_resumes(tmp_path):
     assert result.returncode == 0
     assert f"{12 - kept} episodes run, {kept} already done" in result.stdout
     assert sqlite3.connect(db).execute("SELECT count(*) FROM episodes").fetchone()[0] == 12
+
+
+def _children(pid: int) -> set[int]:
+    """Processes whose parent is `pid` (Linux /proc)."""
+    from pathlib import Path
+
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    from pathlib import Path
+
+    try:  # a zombie (state Z) has ended; only its exit status is left
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.episode
+def test_a_killed_bench_leaves_no_worker_behind(tmp_path):
+    import signal
+    import time
+
+    args = ["bench", "--env", "highway-fast-v0", "--controllers", "focal-relative",
+            "--seeds", "2060:2072", "--workers", "2", "--quiet", "--out", str(tmp_path)]
+    proc = subprocess.Popen(CLI + args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 60
+    workers: set[int] = set()
+    while time.monotonic() < deadline and len(workers) < 2:
+        workers = _children(proc.pid)
+        time.sleep(0.2)
+    assert len(workers) >= 2, "the pool's workers did not start"
+    time.sleep(1.0)  # the workers are busy with episodes
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.1)
+    assert not [w for w in workers if _alive(w)]
