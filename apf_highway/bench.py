@@ -26,6 +26,8 @@ from apf_highway.store import ResultsStore, canonical_params
 
 EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "env", "workers",
                    "backend", "description")
+LARGE_EXPERIMENT = 10_000
+"""Above this many episodes a bench says that it is building them (it takes seconds)."""
 MAX_SEEDS = 1_000_000
 """The most seeds one experiment may name."""
 ENV_KEY_PREFIX = "env."
@@ -50,6 +52,12 @@ class Experiment:
         keys = sorted(self.sweep)
         combos = itertools.product(*(self.sweep[k] for k in keys))
         return [{**self.fixed, **dict(zip(keys, c, strict=True))} for c in combos]
+
+    def size(self) -> int:
+        """How many episodes the experiment names."""
+        combos = math.prod(len(v) for v in self.sweep.values())
+        return (len(self.envs) * len(self.densities) * combos * len(self.controllers)
+                * len(self.seeds))
 
     def specs(self) -> Iterator[tuple[tuple, EpisodeSpec]]:
         """(store key, spec) of every episode, in a stable order. Each parameter combination is
@@ -291,6 +299,8 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
         raise UsageError(f"backend {backend!r} is unknown; valid: local, ray")
     if ray_address and backend != "ray":
         raise UsageError("--ray-address needs --backend ray")
+    if not quiet and exp.size() > LARGE_EXPERIMENT:
+        print(f"apf-highway: building {exp.size()} episodes ...", file=sys.stderr, flush=True)
     specs = list(exp.specs())  # validates every combination before anything is written
     fingerprint = exp.fingerprint()
     with ResultsStore(out / "results.sqlite") as store:

@@ -101,6 +101,7 @@ class APFController:
         self.params = params or Params()
         self._records = tuple(getattr(self.params, section).record
                               for section in ("field", "road", "controller"))
+        # The episode's constants and state; `reset` reads the policy period and ego length.
         self.config = step.initial_config(fields.SHAPE_CODES[shape], 1.0, 5.0)
         self.state = step.initial_state()
         self.tracker: LaneTracker | None = None

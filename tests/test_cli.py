@@ -69,6 +69,7 @@ BAD_INPUTS = [
      "roundabout-v0 has no vehicles_density"),
     (["bench", "--seeds", "0:10000000000", "--out", "{tmp}/o"], "at most 1000000"),
     (["bench", "--seeds", "0:1", "--out", "{tmp}/foreign"], "holds another program's tables"),
+    (["video", "--seed", "-1", "--out", "{tmp}/v"], "--seed -1 must be >= 0"),
     (["paper", "--experiment", "{tmp}/dt0.toml", "--out", "{tmp}/p"], "dt = 0 must be a number"),
     (["paper", "--experiment", "{tmp}/robotkey.toml", "--out", "{tmp}/p"],
      "unknown [robot] key(s) speed"),
