@@ -87,7 +87,8 @@ def episode_rows(store_rows: list[dict]) -> list[dict]:
 
 
 def summarise(rows: list[dict]) -> list[dict]:
-    """One row per (controller, env, density, params) with the DESIGN.md summary columns."""
+    """One row per (controller, env, density, params) with the summary columns (docs/design.md,
+    Contracts)."""
     groups: dict[tuple, list[dict]] = defaultdict(list)
     for r in rows:
         groups[(r["controller"], r["env"], r["density"], r["params"])].append(r)

@@ -1,4 +1,4 @@
-"""Episode metrics from the simulator's ground truth (DESIGN.md section 3 definitions).
+"""Episode metrics from the simulator's ground truth (definitions in docs/design.md, Contracts).
 
 `MetricsRecorder.update(core_env)` after every step reads the ego and its neighbours from the
 highway-env road (not from the observation), so metrics do not depend on what a driver perceives.
