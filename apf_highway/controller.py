@@ -26,6 +26,7 @@ the action layout, and the step's `Decision` for videos.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -157,7 +158,7 @@ class APFController:
         else:  # a new road, a curved one, or an observation to check
             self._last = decision = self.decide(build_scene(obs, self.tracker))
             accel, steering = decision.accel_mps2, decision.steering_rad
-        if not (np.isfinite(accel) and np.isfinite(steering)):
+        if not (math.isfinite(accel) and math.isfinite(steering)):
             raise NonFiniteActionError(
                 f"{self.shape} computed a non-finite command (acceleration {accel}, steering "
                 f"{steering}) at t = {self.t:.2f} s; a parameter is too extreme for the maths")
