@@ -22,16 +22,28 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _set_pairs(items: list[str] | None) -> dict[str, str]:
-    from apf_highway.params import parse_assignment, split_key
-
-    pairs = {}
+def _pairs(items: list[str] | None, flag: str, example: str) -> dict[str, str]:
+    """`KEY=VALUE` items of a repeatable flag -> {key: value text}; an item without '=' or a key
+    given twice is an error."""
+    pairs: dict[str, str] = {}
     for item in items or []:
-        key, value = parse_assignment(item)
-        split_key(key)
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise UsageError(f"{flag} {item!r} is not key=value (e.g. {example})")
+        key = key.strip()
         if key in pairs:
-            raise UsageError(f"--set {key} is given twice")
-        pairs[key] = value
+            raise UsageError(f"{flag} {key} is given twice")
+        pairs[key] = value.strip()
+    return pairs
+
+
+def _set_pairs(items: list[str] | None) -> dict[str, str]:
+    """`--set` items with one value each, keys checked against the parameters."""
+    from apf_highway.params import split_key
+
+    pairs = _pairs(items, "--set", "field.kv=0.2")
+    for key in pairs:
+        split_key(key)
     return pairs
 
 
@@ -105,32 +117,13 @@ def cmd_bench(args) -> int:
 
 
 def _env_pairs(items: list[str] | None) -> dict[str, str]:
-    """`--env-set KEY=VALUE` items -> {key: value text}; a key given twice is an error."""
-    from apf_highway.params import parse_assignment
-
-    pairs: dict[str, str] = {}
-    for item in items or []:
-        if "=" not in item:
-            raise UsageError(f"--env-set {item!r} is not key=value (e.g. lanes_count=3)")
-        key, value = parse_assignment(item)
-        if key in pairs:
-            raise UsageError(f"--env-set {key} is given twice")
-        pairs[key] = value
-    return pairs
+    """`--env-set KEY=VALUE` items (checked against the env later, `check_env_config`)."""
+    return _pairs(items, "--env-set", "lanes_count=3")
 
 
 def _sweep_pairs(items: list[str] | None) -> dict[str, str] | None:
-    from apf_highway.params import parse_assignment
-
-    if not items:
-        return None
-    pairs = {}
-    for item in items:
-        key, value = parse_assignment(item)
-        if key in pairs:
-            raise UsageError(f"--set {key} is given twice")
-        pairs[key] = value
-    return pairs
+    """`--set KEY=V1[,V2...]` items of a bench, None when there are none."""
+    return _pairs(items, "--set", "field.kv=0,0.2") or None
 
 
 def cmd_paper(args) -> int:
