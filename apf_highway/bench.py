@@ -19,13 +19,14 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from apf_highway.compare import DEFAULT_BASELINE
 from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
 from apf_highway.params import Params, normalise_overrides, split_key
 from apf_highway.store import ResultsStore, canonical_params
 
 EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "env", "workers",
-                   "backend", "description")
+                   "backend", "baseline", "description")
 LARGE_EXPERIMENT = 10_000
 """Above this many episodes a bench says that it is building them (it takes seconds)."""
 MAX_SEEDS = 1_000_000
@@ -188,7 +189,8 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
                   description=data.get("description", ""))
     _check_names(exp)
     _check_unique(exp)
-    return exp, {"workers": merged.get("workers"), "backend": merged.get("backend")}
+    return exp, {"workers": merged.get("workers"), "backend": merged.get("backend"),
+                 "baseline": merged.get("baseline")}
 
 
 def _check_unique(exp: Experiment) -> None:
@@ -280,9 +282,22 @@ class Progress:
         self.stream.flush()
 
 
+def check_baseline(exp: Experiment, baseline: str | None) -> str:
+    """The paired comparisons' baseline: `baseline`, which must be one of the experiment's
+    controllers, or `compare.DEFAULT_BASELINE` (no comparison when the experiment lacks it)."""
+    if baseline is None:
+        return DEFAULT_BASELINE
+    if baseline not in exp.controllers:
+        raise UsageError(f"--baseline {baseline!r} is not among the controllers "
+                         f"{', '.join(exp.controllers)}")
+    return baseline
+
+
 def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: str = "local",
-              ray_address: str | None = None, force: bool = False, quiet: bool = False) -> dict:
-    """Run every episode of `exp` not yet in out/results.sqlite, then write the exports.
+              ray_address: str | None = None, force: bool = False, quiet: bool = False,
+              baseline: str | None = None) -> dict:
+    """Run every episode of `exp` not yet in out/results.sqlite, then write the exports (with
+    the paired comparisons against `baseline`, see `check_baseline`).
 
     Returns counts: {'total', 'skipped', 'ran', 'failed', 'wall_s'}.
     """
@@ -299,6 +314,7 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
         raise UsageError(f"backend {backend!r} is unknown; valid: local, ray")
     if ray_address and backend != "ray":
         raise UsageError("--ray-address needs --backend ray")
+    baseline = check_baseline(exp, baseline)
     if not quiet and exp.size() > LARGE_EXPERIMENT:
         print(f"apf-highway: building {exp.size()} episodes ...", file=sys.stderr, flush=True)
     specs = list(exp.specs())  # validates every combination before anything is written
@@ -321,7 +337,7 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
             failed += error is not None
             progress.step(error is not None)
         wall = time.monotonic() - t0
-        write_exports(store, out, exp)
+        write_exports(store, out, exp, baseline)
     return {"total": total, "skipped": total - len(todo), "ran": len(todo), "failed": failed,
             "wall_s": wall}
 

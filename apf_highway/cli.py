@@ -72,8 +72,8 @@ def cmd_episode(args) -> int:
         print(f"{spec.controller} on {spec.env}, seed {spec.seed}"
               + (f", density {spec.density:g}" if spec.density else ""))
         for key, value in metrics.items():
-            print(f"  {key:16s} {value:.3f}" if isinstance(value, float) else
-                  f"  {key:16s} {value}")
+            print(f"  {key:24s} {value:.3f}" if isinstance(value, float) else
+                  f"  {key:24s} {value}")
     return 0
 
 
@@ -103,7 +103,8 @@ def cmd_bench(args) -> int:
     workers = args.workers if args.workers is not None else options.get("workers")
     backend = args.backend or options.get("backend") or "local"
     result = run_bench(exp, Path(args.out), workers=workers, backend=backend,
-                       ray_address=args.ray_address, force=args.force, quiet=args.quiet)
+                       ray_address=args.ray_address, force=args.force, quiet=args.quiet,
+                       baseline=args.baseline or options.get("baseline"))
     print(f"{result['ran']} episodes run, {result['skipped']} already done, "
           f"{result['failed']} failed, {result['wall_s']:.1f} s; tables in {args.out}")
     summary = Path(args.out) / "summary.md"
@@ -188,6 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--workers", type=int, help="local processes (default: number of cores)")
     be.add_argument("--backend", choices=("local", "ray"), help="default: local")
     be.add_argument("--ray-address", help="join this Ray cluster instead of a local instance")
+    be.add_argument("--baseline", help="paired comparisons against this controller "
+                    "(default: centred-ellipse when it ran)")
     be.add_argument("--force", action="store_true", help="add to an OUT of another experiment")
     be.add_argument("--quiet", action="store_true", help="no progress, no table")
     be.add_argument("--out", required=True, help="results folder (resumed when it exists)")

@@ -15,15 +15,29 @@ from pathlib import Path
 
 import numpy as np
 
+from apf_highway.compare import COLUMNS as COMPARE_COLUMNS
+from apf_highway.compare import DEFAULT_BASELINE, paired_comparisons
 from apf_highway.stats import mean_interval, wilson_interval
 
 EPISODE_COLUMNS = ("controller", "env", "seed", "density", "params", "crashed", "offroad",
                    "sim_time_s", "distance_m", "mean_speed_mps", "min_ttc_s", "min_gap_m",
-                   "rms_jerk_mps3", "lane_changes", "controller_us", "env_step_us")
+                   "rms_jerk_mps3", "lane_changes", "controller_us", "env_step_us",
+                   "crashed_at_fault", "min_ttc_projected_s", "ttc_ok", "max_overspeed_mps",
+                   "speed_limit_ok", "min_lon_accel_mps2", "max_lon_accel_mps2",
+                   "max_abs_lat_accel_mps2", "max_abs_yaw_rate_radps",
+                   "max_abs_yaw_accel_radps2", "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3",
+                   "comfortable")
+FLAGS = ("crashed", "offroad", "crashed_at_fault", "ttc_ok", "speed_limit_ok", "comfortable")
+RATES = {"at_fault": "crashed_at_fault", "comfortable": "comfortable", "ttc_ok": "ttc_ok",
+         "speed_limit_ok": "speed_limit_ok"}
+"""Summary rate columns (with Wilson intervals) -> the episode flag they count."""
 SUMMARY_COLUMNS = ("controller", "env", "density", "params", "episodes", "collision_rate",
                    "collision_ci_low", "collision_ci_high", "offroad_rate", "mean_speed_mps",
                    "mean_speed_ci_low", "mean_speed_ci_high", "distance_m", "min_ttc_s",
-                   "rms_jerk_mps3", "lane_changes", "controller_us", "env_step_us")
+                   "rms_jerk_mps3", "lane_changes", "controller_us", "env_step_us",
+                   *(f"{name}{part}" for name in RATES
+                     for part in ("_rate", "_ci_low", "_ci_high")),
+                   "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3", "min_ttc_projected_s")
 
 
 def _file_mode() -> int:
@@ -79,7 +93,7 @@ def episode_rows(store_rows: list[dict]) -> list[dict]:
     out = []
     for r in store_rows:
         row = dict(r)
-        for flag in ("crashed", "offroad"):
+        for flag in FLAGS:
             row[flag] = int(bool(row[flag]))
         row["lane_changes"] = int(row["lane_changes"])
         out.append(row)
@@ -109,8 +123,20 @@ def summarise(rows: list[dict]) -> list[dict]:
             "lane_changes": _mean(items, "lane_changes"),
             "controller_us": _median(items, "controller_us"),
             "env_step_us": _median(items, "env_step_us"),
+            **{f"{name}{part}": value for name, flag in RATES.items()
+               for part, value in zip(("_rate", "_ci_low", "_ci_high"),
+                                      _rate(items, flag), strict=True)},
+            "max_abs_lon_jerk_mps3": _median(items, "max_abs_lon_jerk_mps3"),
+            "max_abs_jerk_mps3": _median(items, "max_abs_jerk_mps3"),
+            "min_ttc_projected_s": _median(items, "min_ttc_projected_s"),
         })
     return summary
+
+
+def _rate(items, flag) -> tuple[float, float, float]:
+    """Share of episodes with `flag` and its Wilson 95 % interval."""
+    k = sum(int(bool(r[flag])) for r in items)
+    return (k / len(items), *wilson_interval(k, len(items)))
 
 
 def _mean(items, key) -> float:
@@ -132,35 +158,67 @@ def summary_markdown(summary: list[dict]) -> str:
     """A Markdown table: collision rate with its Wilson interval, speed with its t interval;
     TTC, controller and env-step times are medians over episodes of per-episode values."""
     header = ["controller", "env", "density", "params", "episodes", "collisions [95 % CI]",
-              "off road", "mean speed m/s [95 % CI]", "median min TTC s", "RMS jerk m/s^3",
-              "lane changes", "controller us", "env step us"]
+              "at fault [95 % CI]", "off road", "mean speed m/s [95 % CI]", "median min TTC s",
+              "RMS jerk m/s^3", "comfortable [95 % CI]", "TTC ok [95 % CI]", "lane changes",
+              "controller us", "env step us"]
     rows = [[s["controller"], s["env"], f"{s['density']:g}", s["params"] or "{}",
              str(s["episodes"]),
              f"{100 * s['collision_rate']:.1f} % [{100 * s['collision_ci_low']:.1f}, "
              f"{100 * s['collision_ci_high']:.1f}]",
+             _rate_cell(s, "at_fault"),
              f"{100 * s['offroad_rate']:.0f} %",
              f"{s['mean_speed_mps']:.2f} [{s['mean_speed_ci_low']:.2f}, "
              f"{s['mean_speed_ci_high']:.2f}]",
-             f"{s['min_ttc_s']:.2f}", f"{s['rms_jerk_mps3']:.2f}", f"{s['lane_changes']:.1f}",
+             f"{s['min_ttc_s']:.2f}", f"{s['rms_jerk_mps3']:.2f}",
+             _rate_cell(s, "comfortable"), _rate_cell(s, "ttc_ok"), f"{s['lane_changes']:.1f}",
              f"{s['controller_us']:.0f}", f"{s['env_step_us']:.0f}"] for s in summary]
     return markdown_table(header, rows)
 
 
-def write_exports(store, out: Path, experiment=None) -> list[dict]:
-    """Write episodes.csv, summary.csv, summary.md, failures and plots into `out`."""
+def _rate_cell(s: dict, name: str) -> str:
+    return (f"{100 * s[name + '_rate']:.0f} % [{100 * s[name + '_ci_low']:.0f}, "
+            f"{100 * s[name + '_ci_high']:.0f}]")
+
+
+def compare_markdown(rows: list[dict]) -> str:
+    """The paired comparisons as a Markdown table: one line per (controller, condition,
+    metric)."""
+    if not rows:
+        return ""
+    header = ["controller", "baseline", "env", "density", "params", "metric", "n",
+              "mean diff [95 % CI]", "test", "p", "discordant (only controller / only baseline)"]
+    cells = [[r["controller"], r["baseline"], r["env"], f"{r['density']:g}", r["params"] or "{}",
+              r["metric"], str(r["n"]),
+              f"{r['mean_diff']:+.3g} [{r['ci_low']:+.3g}, {r['ci_high']:+.3g}]", r["test"],
+              f"{r['p_value']:.3g}",
+              f"{r['only_controller']} / {r['only_baseline']}" if r["only_controller"] != ""
+              else ""] for r in rows]
+    return markdown_table(header, cells)
+
+
+def write_exports(store, out: Path, experiment=None, baseline: str = DEFAULT_BASELINE
+                  ) -> list[dict]:
+    """Write episodes.csv, summary.csv, summary.md, compare.csv (controllers against
+    `baseline` on the same seeds), failures and plots into `out`."""
     from apf_highway import plotting
 
     out = Path(out)
     rows = episode_rows(store.rows("ok"))
     summary = summarise(rows)
+    compared = paired_comparisons(rows, baseline)
     atomic_write_text(out / "episodes.csv", csv_text(rows, EPISODE_COLUMNS))
     atomic_write_text(out / "summary.csv", csv_text(summary, SUMMARY_COLUMNS))
-    atomic_write_text(out / "summary.md", summary_markdown(summary))
+    text = summary_markdown(summary)
+    if compared:
+        text += (f"\n## Paired comparisons against {baseline} (same seeds)\n\n"
+                 + compare_markdown(compared))
+        atomic_write_text(out / "compare.csv", csv_text(compared, COMPARE_COLUMNS))
+    atomic_write_text(out / "summary.md", text)
     failed = store.rows("failed")
     if failed:
         atomic_write_text(out / "failures.csv", csv_text(
             failed, ("controller", "env", "density", "params", "seed", "error")))
     if summary:
-        for name, fig in plotting.bench_figures(summary, rows, experiment).items():
+        for name, fig in plotting.bench_figures(summary, rows, experiment, compared).items():
             atomic_save_figure(fig, out / name)
     return summary

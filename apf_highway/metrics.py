@@ -1,7 +1,9 @@
-"""Episode metrics from the simulator's ground truth (definitions in docs/design.md, Contracts).
+"""Episode metrics from the simulator's ground truth (every column defined in docs/metrics.md).
 
 `MetricsRecorder.update(core_env)` after every step reads the ego and its neighbours from the
 highway-env road (not from the observation), so metrics do not depend on what a driver perceives.
+Comfort (`comfort`) and the projected time to collision and at-fault rule (`safety`) follow
+nuPlan's closed-loop metrics.
 """
 
 from __future__ import annotations
@@ -10,10 +12,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from apf_highway import safety
+from apf_highway.comfort import Comfort, comfort
 from apf_highway.lane_frame import to_lane_frame
 
 TTC_CAP_S = 99.0
 GAP_SEARCH_RADIUS_M = 60.0
+MAX_OVERSPEED_MPS = 2.23
+"""nuPlan's speed-limit compliance: over-speed beyond this counts as a violation [m/s]."""
 
 
 @dataclass(frozen=True)
@@ -32,6 +38,19 @@ class EpisodeMetrics:
     controller_us: float
     env_step_us: float
     steps: int
+    crashed_at_fault: bool
+    min_ttc_projected_s: float
+    ttc_ok: bool
+    max_overspeed_mps: float
+    speed_limit_ok: bool
+    min_lon_accel_mps2: float
+    max_lon_accel_mps2: float
+    max_abs_lat_accel_mps2: float
+    max_abs_yaw_rate_radps: float
+    max_abs_yaw_accel_radps2: float
+    max_abs_lon_jerk_mps3: float
+    max_abs_jerk_mps3: float
+    comfortable: bool
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -50,12 +69,23 @@ class MetricsRecorder:
         self.last_lane = None
         self.controller_s: list[float] = []
         self.env_step_s: list[float] = []
+        self.velocity: list[np.ndarray] = []
+        self.heading: list[float] = []
+        self.crashed_at_fault = False
+        self.min_ttc_projected = np.inf
+        self.max_overspeed = 0.0
 
     def update(self, core, controller_s: float | None = None, env_step_s: float | None = None
                ) -> None:
         ego = core.vehicle
         lane = ego.lane
+        if ego.crashed and not self.crashed:
+            self.crashed_at_fault = self._at_fault(core, ego, lane)
         self.crashed |= bool(ego.crashed)
+        self.velocity.append(np.array(ego.velocity, dtype=float))
+        self.heading.append(float(ego.heading))
+        if lane.speed_limit:
+            self.max_overspeed = max(self.max_overspeed, float(ego.speed - lane.speed_limit))
         self.offroad |= not bool(ego.on_road)
         s_ego, _ = lane.local_coordinates(ego.position)
         heading_err = ego.heading - lane.heading_at(s_ego)
@@ -75,6 +105,11 @@ class MetricsRecorder:
         """Update the minimum bumper gap to any car and the minimum TTC to the leader."""
         others = [v for v in core.road.vehicles if v is not ego
                   and np.linalg.norm(v.position - ego.position) < GAP_SEARCH_RADIUS_M]
+        if others and not ego.crashed:
+            self.min_ttc_projected = min(self.min_ttc_projected, safety.projected_ttc(
+                ego.position, ego.heading, ego.velocity, [v.position for v in others],
+                [v.heading for v in others], [v.velocity for v in others], ego.LENGTH,
+                ego.WIDTH))
         if others:
             pos = np.array([v.position for v in [ego, *others]])
             vel = np.array([v.velocity for v in [ego, *others]])
@@ -90,8 +125,22 @@ class MetricsRecorder:
             if closing > 1e-6:
                 self.min_ttc = min(self.min_ttc, max(gap, 0.0) / closing)
 
+    @staticmethod
+    def _at_fault(core, ego, lane) -> bool:
+        """`safety.at_fault` against the nearest other car that crashed at this step."""
+        hit = [v for v in core.road.vehicles if v is not ego and getattr(v, "crashed", False)]
+        if not hit:  # an obstacle, or a car not in the road's list: the ego ran into it
+            return True
+        other = min(hit, key=lambda v: np.linalg.norm(v.position - ego.position))
+        s_ego, _ = lane.local_coordinates(ego.position)
+        return safety.at_fault(ego.position, ego.heading, ego.velocity, other.position,
+                               other.velocity, lane.heading_at(s_ego), ego.LENGTH, ego.WIDTH)
+
     def result(self) -> EpisodeMetrics:
         speeds = np.array(self.speeds) if self.speeds else np.zeros(1)
+        comfy = comfort(np.array(self.velocity), np.array(self.heading), self.dt) if (
+            self.velocity) else Comfort(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True)
+        ttc = float(min(self.min_ttc_projected, TTC_CAP_S))
         accel = np.diff(speeds) / self.dt
         jerk = np.diff(accel) / self.dt
         return EpisodeMetrics(
@@ -106,6 +155,12 @@ class MetricsRecorder:
             controller_us=_median_us(self.controller_s),
             env_step_us=_median_us(self.env_step_s),
             steps=len(self.speeds),
+            crashed_at_fault=self.crashed_at_fault,
+            min_ttc_projected_s=ttc,
+            ttc_ok=ttc >= safety.TTC_OK_S,
+            max_overspeed_mps=self.max_overspeed,
+            speed_limit_ok=self.max_overspeed <= MAX_OVERSPEED_MPS,
+            **comfy.to_dict(),
         )
 
 

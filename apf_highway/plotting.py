@@ -99,10 +99,38 @@ def sweep_figure(summary: list[dict], key: str):
     return fig
 
 
-def bench_figures(summary: list[dict], rows: list[dict], experiment=None) -> dict:
-    """name.png -> Figure for a bench: intervals, scatter, and one sweep plot per swept key."""
+def compare_figure(compared: list[dict]):
+    """Paired differences against the baseline with their 95 % intervals: one panel per metric,
+    one row per (controller, condition); a dashed line at no difference."""
+    metrics = sorted({r["metric"] for r in compared}, key=[r["metric"] for r in compared].index)
+    labels = sorted({_label(r) for r in compared}, key=[_label(r) for r in compared].index)
+    fig, axes = subplots(1, len(metrics), figsize=(3.0 * len(metrics), 0.35 * len(labels) + 1.6),
+                         sharey=True, squeeze=False)
+    y = {label: i for i, label in enumerate(labels)}
+    for ax, metric in zip(axes[0], metrics, strict=True):
+        for r in (r for r in compared if r["metric"] == metric):
+            ax.errorbar(r["mean_diff"], y[_label(r)],
+                        xerr=[[r["mean_diff"] - r["ci_low"]], [r["ci_high"] - r["mean_diff"]]],
+                        fmt="o", color=COLOURS.get(r["controller"], "k"), capsize=3)
+        ax.axvline(0.0, color="k", lw=0.8, ls="--")
+        ax.set_title(metric, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_yticks(range(len(labels)), labels, fontsize=7)
+    axes[0, 0].invert_yaxis()
+    fig.suptitle(f"difference to {compared[0]['baseline']} on the same seeds (95 % CI)",
+                 fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def bench_figures(summary: list[dict], rows: list[dict], experiment=None,
+                  compared: list[dict] | None = None) -> dict:
+    """name.png -> Figure for a bench: intervals, scatter, paired differences, and one sweep
+    plot per swept key."""
     figures = {"collision_speed.png": collision_and_speed(summary),
                "speed_vs_safety.png": speed_vs_safety(summary)}
+    if compared:
+        figures["compare.png"] = compare_figure(compared)
     for key in (experiment.sweep if experiment is not None else {}):
         figures[f"sweep_{key.replace('.', '_')}.png"] = sweep_figure(summary, key)
     return figures

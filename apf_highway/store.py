@@ -53,8 +53,17 @@ class ResultsStore:
             raise UsageError(f"{self.path} holds another program's tables "
                              f"({', '.join(sorted(tables))}); use another --out")
         self.db.executescript(_SCHEMA)
+        self._add_missing_columns()
         self.db.execute("INSERT OR IGNORE INTO meta VALUES ('tool', ?)", (TOOL,))
         self.db.commit()
+
+    def _add_missing_columns(self) -> None:
+        """A store written before a metric existed gets its column (empty); `done_keys` then
+        counts its episodes as not done, so a rerun recomputes them (never a default)."""
+        have = {r[1] for r in self.db.execute("PRAGMA table_info(episodes)")}
+        for column in METRIC_COLUMNS:
+            if column not in have:
+                self.db.execute(f"ALTER TABLE episodes ADD COLUMN {column} REAL")
 
     def _is_ours(self) -> bool:
         row = self.db.execute("SELECT value FROM meta WHERE key = 'tool'").fetchone()
@@ -78,8 +87,11 @@ class ResultsStore:
         self.db.commit()
 
     def done_keys(self) -> set[tuple]:
+        """Keys of the episodes finished with every metric column filled."""
+        complete = " AND ".join(f"{c} IS NOT NULL" for c in METRIC_COLUMNS)
         rows = self.db.execute(
-            f"SELECT {', '.join(KEY_COLUMNS)} FROM episodes WHERE status = 'ok'").fetchall()
+            f"SELECT {', '.join(KEY_COLUMNS)} FROM episodes WHERE status = 'ok' AND {complete}"
+        ).fetchall()
         return {tuple(r) for r in rows}
 
     def record(self, key: tuple, metrics: EpisodeMetrics | None, error: str | None = None
@@ -97,8 +109,11 @@ class ResultsStore:
         self.db.commit()
 
     def rows(self, status: str = "ok") -> list[dict]:
+        """Episodes of a status; 'ok' rows only with every metric column filled."""
+        complete = "".join(f" AND {c} IS NOT NULL" for c in METRIC_COLUMNS) if (
+            status == "ok") else ""
         cur = self.db.execute(
-            "SELECT * FROM episodes WHERE status = ? ORDER BY controller, env, density, params, "
-            "seed", (status,))
+            f"SELECT * FROM episodes WHERE status = ?{complete} ORDER BY controller, env, "
+            "density, params, seed", (status,))
         names = [c[0] for c in cur.description]
         return [dict(zip(names, r, strict=True)) for r in cur.fetchall()]

@@ -57,7 +57,13 @@ def _fake_metrics(seed: int) -> EpisodeMetrics:
     return EpisodeMetrics(crashed=seed % 3 == 0, offroad=False, sim_time_s=10.0,
                           distance_m=200.0 + seed, mean_speed_mps=20.0 + seed % 5,
                           min_ttc_s=5.0, min_gap_m=3.0, rms_jerk_mps3=1.0, lane_changes=1,
-                          controller_us=10.0, env_step_us=1000.0, steps=50)
+                          controller_us=10.0, env_step_us=1000.0, steps=50,
+                          crashed_at_fault=seed == 3, min_ttc_projected_s=2.0, ttc_ok=True,
+                          max_overspeed_mps=0.0, speed_limit_ok=True, min_lon_accel_mps2=-2.0,
+                          max_lon_accel_mps2=1.0, max_abs_lat_accel_mps2=1.0,
+                          max_abs_yaw_rate_radps=0.1, max_abs_yaw_accel_radps2=0.1,
+                          max_abs_lon_jerk_mps3=2.0, max_abs_jerk_mps3=3.0,
+                          comfortable=seed % 2 == 0)
 
 
 def test_resume_skips_done_and_retries_failed(tmp_path, monkeypatch):
@@ -90,6 +96,8 @@ def test_resume_skips_done_and_retries_failed(tmp_path, monkeypatch):
         summary = list(csv.DictReader(fh))
     assert len(summary) == 1 and set(SUMMARY_COLUMNS) <= set(summary[0])
     assert float(summary[0]["collision_rate"]) == pytest.approx(2 / 4)  # seeds 0 and 3
+    assert float(summary[0]["at_fault_rate"]) == pytest.approx(1 / 4)  # seed 3
+    assert float(summary[0]["comfortable_rate"]) == pytest.approx(2 / 4)  # seeds 0 and 2
     assert (tmp_path / "collision_speed.png").stat().st_size > 1000
     # A different experiment in the same DIR is refused unless forced.
     other = Experiment(envs=("highway-fast-v0",), controllers=("circular",), seeds=(0,))
@@ -138,3 +146,37 @@ def test_env_config_keys_stand_in_every_row_key_and_reach_the_env():
     assert env.unwrapped.config["lanes_count"] == 3 and env.unwrapped.config["duration"] == 5
     with pytest.raises(UsageError, match="did you mean 'lanes_count'"):
         make_env("highway-fast-v0", env_config={"lanes_cnt": 3})
+
+
+def test_a_store_from_before_a_metric_gets_its_column_and_reruns_those_episodes(tmp_path):
+    import sqlite3
+
+    key = ("focal-relative", "highway-fast-v0", 1.0, "{}", 0)
+    with ResultsStore(tmp_path / "results.sqlite") as store:
+        store.record(key, _fake_metrics(0))
+        assert store.done_keys() == {key}
+    db = sqlite3.connect(tmp_path / "results.sqlite")
+    db.execute("ALTER TABLE episodes DROP COLUMN comfortable")  # as an older store had it
+    db.commit()
+    db.close()
+    with ResultsStore(tmp_path / "results.sqlite") as store:
+        assert store.done_keys() == set() and store.rows() == []  # rerun, never a default
+        store.record(key, _fake_metrics(0))
+        assert store.done_keys() == {key} and store.rows()[0]["comfortable"] == 1.0
+
+
+def test_paired_comparisons_are_written_against_the_chosen_baseline(tmp_path, monkeypatch):
+    monkeypatch.setattr(bench, "_run_one", lambda item: (item[0], _fake_metrics(item[1].seed),
+                                                         None))
+    exp = Experiment(envs=("highway-fast-v0",), controllers=("focal-relative", "idm-mobil"),
+                     seeds=(0, 1, 2))
+    bench.run_bench(exp, tmp_path / "default", workers=1, quiet=True)
+    assert not (tmp_path / "default" / "compare.csv").exists()  # no centred-ellipse ran
+    bench.run_bench(exp, tmp_path / "idm", workers=1, quiet=True, baseline="idm-mobil")
+    with open(tmp_path / "idm" / "compare.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["controller"] for r in rows} == {"focal-relative"}
+    assert {r["baseline"] for r in rows} == {"idm-mobil"} and rows[0]["n"] == "3"
+    assert "Paired comparisons against idm-mobil" in (tmp_path / "idm" / "summary.md").read_text()
+    with pytest.raises(UsageError, match="not among the controllers"):
+        bench.run_bench(exp, tmp_path / "x", workers=1, quiet=True, baseline="circular")

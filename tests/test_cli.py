@@ -70,6 +70,8 @@ BAD_INPUTS = [
     (["bench", "--seeds", "0:10000000000", "--out", "{tmp}/o"], "at most 1000000"),
     (["bench", "--seeds", "0:1", "--out", "{tmp}/foreign"], "holds another program's tables"),
     (["video", "--seed", "-1", "--out", "{tmp}/v"], "--seed -1 must be >= 0"),
+    (["bench", "--controllers", "focal-relative", "--baseline", "circular", "--seeds", "0:1",
+      "--out", "{tmp}/o"], "--baseline 'circular' is not among the controllers"),
     (["paper", "--experiment", "{tmp}/dt0.toml", "--out", "{tmp}/p"], "dt = 0 must be a number"),
     (["paper", "--experiment", "{tmp}/robotkey.toml", "--out", "{tmp}/p"],
      "unknown [robot] key(s) speed"),

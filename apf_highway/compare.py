@@ -1,0 +1,81 @@
+"""Paired comparisons: each driver against a baseline on the same episodes.
+
+Two drivers that ran the same env, density, params and seeds met the same traffic at the start,
+so the per-seed difference is the fair comparison; separate per-driver intervals waste that
+pairing. For every (controller, baseline, env, density, params) group and metric:
+
+- continuous metrics: n paired seeds, the mean of the differences (controller - baseline) with
+  its Student-t 95 % interval, and the two-sided Wilcoxon signed-rank p-value;
+- events (crashed, crashed_at_fault, comfortable, ttc_ok): the mean difference of the 0/1 values
+  with the same interval, the discordant pairs (only the controller, only the baseline) and the
+  exact McNemar p-value.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+from apf_highway.stats import mcnemar_exact_p, mean_interval, signed_rank_p
+
+DEFAULT_BASELINE = "centred-ellipse"
+CONTINUOUS = ("mean_speed_mps", "rms_jerk_mps3", "min_ttc_s", "min_ttc_projected_s",
+              "lane_changes", "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3",
+              "max_abs_lat_accel_mps2")
+EVENTS = ("crashed", "crashed_at_fault", "comfortable", "ttc_ok")
+COLUMNS = ("controller", "baseline", "env", "density", "params", "metric", "test", "n",
+           "mean_diff", "ci_low", "ci_high", "p_value", "only_controller", "only_baseline")
+
+
+def paired_comparisons(rows: list[dict], baseline: str = DEFAULT_BASELINE) -> list[dict]:
+    """Rows of `COLUMNS` for every controller against `baseline` (see the module docstring).
+    Metrics missing from the rows (an older store) are skipped; a group without the baseline
+    gives nothing."""
+    groups: dict[tuple, dict[str, dict[int, dict]]] = defaultdict(lambda: defaultdict(dict))
+    for r in rows:
+        groups[(r["env"], float(r["density"]), r["params"])][r["controller"]][int(r["seed"])] = r
+    out = []
+    for (env, density, params), by_controller in sorted(groups.items()):
+        base = by_controller.get(baseline)
+        if base is None:
+            continue
+        for controller, episodes in sorted(by_controller.items()):
+            seeds = sorted(set(episodes) & set(base))
+            if controller == baseline or not seeds:
+                continue
+            pairs = [(episodes[s], base[s]) for s in seeds]
+            key = {"controller": controller, "baseline": baseline, "env": env,
+                   "density": density, "params": params}
+            for metric in CONTINUOUS + EVENTS:
+                if not all(_has(a, metric) and _has(b, metric) for a, b in pairs):
+                    continue
+                out.append({**key, **_compare(metric, pairs)})
+    return out
+
+
+def _has(row: dict, metric: str) -> bool:
+    return row.get(metric) not in (None, "")
+
+
+def _compare(metric: str, pairs: list[tuple[dict, dict]]) -> dict:
+    a = [float(x[metric]) for x, _ in pairs]
+    b = [float(y[metric]) for _, y in pairs]
+    diffs = [x - y for x, y in zip(a, b, strict=True)]
+    mean, low, high = mean_interval(diffs)
+    result = {"metric": metric, "n": len(diffs), "mean_diff": mean, "ci_low": low,
+              "ci_high": high}
+    if metric in EVENTS:
+        only_a = sum(1 for x, y in zip(a, b, strict=True) if x and not y)
+        only_b = sum(1 for x, y in zip(a, b, strict=True) if y and not x)
+        return {**result, "test": "exact McNemar", "p_value": mcnemar_exact_p(only_a, only_b),
+                "only_controller": only_a, "only_baseline": only_b}
+    return {**result, "test": "signed-rank", "p_value": signed_rank_p(diffs),
+            "only_controller": "", "only_baseline": ""}
+
+
+def verdict(row: dict, alpha: float = 0.05) -> str:
+    """Words for one comparison row: which way the difference goes, or that n seeds cannot
+    tell (p >= alpha)."""
+    if row["p_value"] >= alpha:
+        return f"no difference shown ({row['n']} seeds, p = {row['p_value']:.2f})"
+    sign = "higher" if row["mean_diff"] > 0 else "lower"
+    return f"{sign} by {abs(row['mean_diff']):.3g} (p = {row['p_value']:.2g})"
