@@ -127,6 +127,26 @@ def _sweep_pairs(items: list[str] | None) -> dict[str, str] | None:
     return _pairs(items, "--set", "field.kv=0,0.2") or None
 
 
+def cmd_compare(args) -> int:
+    from apf_highway.compare import COLUMNS, load_rows, paired_comparisons
+    from apf_highway.episode import CONTROLLERS
+    from apf_highway.exports import atomic_write_text, compare_markdown, csv_text
+
+    if args.baseline not in CONTROLLERS:
+        raise UsageError(f"unknown controller {args.baseline!r}; valid: {', '.join(CONTROLLERS)}")
+    rows = load_rows(args.episodes)
+    if args.baseline not in {r["controller"] for r in rows}:
+        raise UsageError(f"--baseline {args.baseline!r} did not run in {args.episodes}")
+    compared = paired_comparisons(rows, args.baseline)
+    if args.out:
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out / "compare.csv", csv_text(compared, COLUMNS))
+        atomic_write_text(out / "compare.md", compare_markdown(compared))
+    print(compare_markdown(compared), end="")
+    return 0
+
+
 def cmd_paper(args) -> int:
     from apf_highway.paper import run_paper
 
@@ -195,6 +215,15 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--quiet", action="store_true", help="no progress, no table")
     be.add_argument("--out", required=True, help="results folder (resumed when it exists)")
     be.set_defaults(func=cmd_bench)
+
+    co = sub.add_parser("compare", help="paired comparisons of stored episodes",
+                        description="Each controller against a baseline on the seeds both ran "
+                                    "(signed-rank, exact McNemar), from a bench folder or an "
+                                    "episodes.csv.")
+    co.add_argument("episodes", help="bench folder (results.sqlite) or episodes.csv")
+    co.add_argument("--baseline", default="centred-ellipse", help="default: centred-ellipse")
+    co.add_argument("--out", help="also write compare.csv and compare.md into this folder")
+    co.set_defaults(func=cmd_compare)
 
     pa = sub.add_parser("paper", help="reproduce the paper's Figures 2-6 with metrics",
                         description="Run the point-robot scenarios of the paper (packaged; "

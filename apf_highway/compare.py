@@ -72,6 +72,35 @@ def _compare(metric: str, pairs: list[tuple[dict, dict]]) -> dict:
             "only_controller": "", "only_baseline": ""}
 
 
+def load_rows(path) -> list[dict]:
+    """Episode rows of a bench folder (its results.sqlite) or of an episodes.csv file; UsageError
+    when neither can be read."""
+    import csv
+    import sqlite3
+    from pathlib import Path
+
+    from apf_highway.errors import UsageError
+
+    path = Path(path)
+    try:
+        if path.is_dir():
+            db = path / "results.sqlite"
+            if not db.is_file():
+                raise UsageError(f"{path} holds no results.sqlite")
+            from apf_highway.store import ResultsStore
+
+            with ResultsStore(db) as store:
+                return store.rows("ok")
+        with open(path, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except (OSError, UnicodeDecodeError, sqlite3.Error, csv.Error) as exc:
+        raise UsageError(f"cannot read episodes from {path}: {exc}") from None
+    needed = {"controller", "env", "density", "params", "seed"}
+    if not rows or not needed <= set(rows[0]):
+        raise UsageError(f"{path} has no episode rows with columns {', '.join(sorted(needed))}")
+    return rows
+
+
 def verdict(row: dict, alpha: float = 0.05) -> str:
     """Words for one comparison row: which way the difference goes, or that n seeds cannot
     tell (p >= alpha)."""

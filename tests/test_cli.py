@@ -70,6 +70,9 @@ BAD_INPUTS = [
     (["bench", "--seeds", "0:10000000000", "--out", "{tmp}/o"], "at most 1000000"),
     (["bench", "--seeds", "0:1", "--out", "{tmp}/foreign"], "holds another program's tables"),
     (["video", "--seed", "-1", "--out", "{tmp}/v"], "--seed -1 must be >= 0"),
+    (["compare", "{tmp}/missing.csv"], "cannot read episodes from"),
+    (["compare", "{tmp}/bad.toml"], "has no episode rows"),
+    (["compare", "{tmp}/afile", "--baseline", "nope"], "unknown controller 'nope'"),
     (["bench", "--controllers", "focal-relative", "--baseline", "circular", "--seeds", "0:1",
       "--out", "{tmp}/o"], "--baseline 'circular' is not among the controllers"),
     (["paper", "--experiment", "{tmp}/dt0.toml", "--out", "{tmp}/p"], "dt = 0 must be a number"),
@@ -218,3 +221,17 @@ def test_a_killed_bench_leaves_no_worker_behind(tmp_path):
     while time.monotonic() < deadline and any(_alive(w) for w in workers):
         time.sleep(0.1)
     assert not [w for w in workers if _alive(w)]
+
+
+def test_compare_reads_the_stored_benchmark_and_pairs_by_seed(tmp_path, capsys):
+    from pathlib import Path
+
+    from apf_highway.cli import main
+
+    stored = Path(__file__).parents[1] / "docs" / "highway" / "episodes.csv"
+    assert main(["compare", str(stored), "--baseline", "idm-mobil", "--out", str(tmp_path)]) == 0
+    table = capsys.readouterr().out
+    assert "| focal-relative | idm-mobil | highway-v0 | 1 | {} | mean_speed_mps | 100 |" in table
+    assert (tmp_path / "compare.csv").read_text().count("\n") == 1 + 4 * 2 * 5  # 4 x 2 x 5 rows
+    assert main(["compare", str(stored), "--baseline", "circular"]) == 0
+    assert main(["compare", str(tmp_path), "--baseline", "circular"]) == 2  # no results.sqlite
