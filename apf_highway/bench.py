@@ -26,7 +26,10 @@ from apf_highway.params import Params, normalise_overrides, split_key
 from apf_highway.store import ResultsStore, canonical_params
 
 EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "env", "workers",
-                   "backend", "baseline", "description")
+                   "backend", "baseline", "stock_sim", "description")
+STOCK_SIM_KEY = "sim.stock"
+"""A row run on highway-env's own road carries `"sim.stock": true` in its params; rows without it
+ran on `fast_road.FastRoad` (verified to drive the same episodes)."""
 LARGE_EXPERIMENT = 10_000
 """Above this many episodes a bench says that it is building them (it takes seconds)."""
 MAX_SEEDS = 1_000_000
@@ -46,6 +49,7 @@ class Experiment:
     fixed: dict = field(default_factory=dict)
     sweep: dict = field(default_factory=dict)
     env_config: dict = field(default_factory=dict)
+    stock_sim: bool = False
     description: str = ""
 
     def grid(self) -> list[dict]:
@@ -70,6 +74,8 @@ class Experiment:
         for env in self.envs:
             env_config = check_env_config(env, self.env_config)
             env_part = {f"{ENV_KEY_PREFIX}{k}": v for k, v in env_config.items()}
+            if self.stock_sim:
+                env_part[STOCK_SIM_KEY] = True
             for density in self.densities:
                 if density is not None and "vehicles_density" not in default_config(env):
                     raise UsageError(f"{env} has no vehicles_density; drop the density for it")
@@ -84,7 +90,8 @@ class Experiment:
         for env, density, dens, key_params, params, env_config in conditions:
             for controller, seed in itertools.product(self.controllers, self.seeds):
                 key = (controller, env, dens, key_params, int(seed))
-                yield key, EpisodeSpec(env, controller, int(seed), density, params, env_config)
+                yield key, EpisodeSpec(env, controller, int(seed), density, params, env_config,
+                                       self.stock_sim)
 
     def fingerprint(self) -> str:
         """What makes two runs the same experiment: everything but the seeds (so a run can be
@@ -100,6 +107,7 @@ class Experiment:
             "sweep": {k: sorted(normalise_overrides({k: v})[k] for v in vs)
                       for k, vs in self.sweep.items()},
             "env": {env: check_env_config(env, self.env_config) for env in self.envs},
+            **({"stock_sim": True} if self.stock_sim else {}),
         }, sort_keys=True, default=str)
 
 
@@ -185,7 +193,10 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
             raise UsageError(f"{key} is both set and swept; give it in one place")
         sweep[key] = parse_values(key, values)
     env_config = {**data.get("env", {}), **(overrides.get("env") or {})}
-    exp = replace(exp, fixed=fixed, sweep=sweep, env_config=env_config,
+    stock_sim = merged.get("stock_sim", False)
+    if not isinstance(stock_sim, bool):
+        raise UsageError(f"stock_sim = {stock_sim!r} must be true or false")
+    exp = replace(exp, fixed=fixed, sweep=sweep, env_config=env_config, stock_sim=stock_sim,
                   description=data.get("description", ""))
     _check_names(exp)
     _check_unique(exp)

@@ -55,7 +55,8 @@ def cmd_episode(args) -> int:
     if any("," in v for v in overrides.values()):
         raise UsageError("episode takes one value per --set key; sweeps belong to bench")
     spec = EpisodeSpec(args.env, args.controller, args.seed, args.density,
-                       Params().with_overrides(overrides), _env_pairs(args.env_set))
+                       Params().with_overrides(overrides), _env_pairs(args.env_set),
+                       args.stock_sim)
     _check_episode_names(spec)
     if args.video:
         from apf_highway.video import check_video_path, record_episode
@@ -96,7 +97,7 @@ def cmd_bench(args) -> int:
 
     flags = {"envs": args.env, "controllers": args.controllers, "seeds": args.seeds,
              "densities": args.density, "set": _sweep_pairs(args.set),
-             "env": _env_pairs(args.env_set) or None}
+             "env": _env_pairs(args.env_set) or None, "stock_sim": args.stock_sim or None}
     if not args.out.strip():
         raise UsageError("--out '' names no folder")
     exp, options = load_experiment(args.experiment, flags)
@@ -163,8 +164,8 @@ def cmd_video(args) -> int:
     params = Params().with_overrides(_set_pairs(args.set))
     names = [c for c in args.controllers.split(",") if c]
     env_config = _env_pairs(args.env_set)
-    specs = [EpisodeSpec(args.env, c, args.seed, args.density, params, env_config)
-             for c in names]
+    specs = [EpisodeSpec(args.env, c, args.seed, args.density, params, env_config,
+                         args.stock_sim) for c in names]
     for spec in specs:
         _check_episode_names(spec)
     for path, note in record_comparison(specs, Path(args.out), overlay=not args.no_overlay):
@@ -189,6 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a parameter, e.g. field.kv=0.2 (repeatable)")
     ep.add_argument("--env-set", action="append", metavar="KEY=VALUE",
                     help="a highway-env config key, e.g. lanes_count=3 (repeatable)")
+    ep.add_argument("--stock-sim", action="store_true",
+                    help="highway-env's own road, not the faster one that gives the same results")
     ep.add_argument("--video", metavar="PATH", help="record to PATH (.mp4 or .gif)")
     ep.add_argument("--no-overlay", action="store_true", help="video without the field overlay")
     ep.add_argument("--json", action="store_true", help="one JSON object instead of a table")
@@ -206,6 +209,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="parameter; several values sweep over them (grid over keys)")
     be.add_argument("--env-set", action="append", metavar="KEY=VALUE",
                     help="a highway-env config key, e.g. lanes_count=3 (repeatable)")
+    be.add_argument("--stock-sim", action="store_true",
+                    help="highway-env's own road, not the faster one that gives the same results")
     be.add_argument("--workers", type=int, help="local processes (default: number of cores)")
     be.add_argument("--backend", choices=("local", "ray"), help="default: local")
     be.add_argument("--ray-address", help="join this Ray cluster instead of a local instance")
@@ -242,6 +247,8 @@ def build_parser() -> argparse.ArgumentParser:
     vi.add_argument("--set", action="append", metavar="KEY=VALUE")
     vi.add_argument("--env-set", action="append", metavar="KEY=VALUE",
                     help="a highway-env config key, e.g. lanes_count=3 (repeatable)")
+    vi.add_argument("--stock-sim", action="store_true",
+                    help="highway-env's own road, not the faster one that gives the same results")
     vi.add_argument("--no-overlay", action="store_true")
     vi.add_argument("--out", required=True)
     vi.set_defaults(func=cmd_video)

@@ -26,6 +26,8 @@ class EpisodeSpec:
     params: Params = Params()
     env_config: dict = field(default_factory=dict)
     """Further highway-env config keys (`highway.check_env_config`)."""
+    stock_sim: bool = False
+    """Run highway-env's own road instead of `fast_road.FastRoad` (the same results, slower)."""
 
 
 def make_driver(name: str, params: Params):
@@ -49,7 +51,8 @@ def run_episode(spec: EpisodeSpec, render: bool = False,
     from apf_highway.highway import make_env
 
     driver = make_driver(spec.controller, spec.params)
-    env = make_env(spec.env, density=spec.density, render=render, env_config=spec.env_config)
+    env = make_env(spec.env, density=spec.density, render=render, env_config=spec.env_config,
+                   stock_sim=spec.stock_sim)
     try:
         obs, _ = env.reset(seed=spec.seed)
         return drive(env, driver, obs, on_frame)

@@ -120,12 +120,14 @@ def use_offscreen_video_driver() -> None:
 
 def make_env(env_id: str, density: float | None = None, render: bool = False,
              policy_frequency: int | None = None, duration_s: float | None = None,
-             vehicles_count: int | None = None, env_config: dict | None = None) -> gym.Env:
+             vehicles_count: int | None = None, env_config: dict | None = None,
+             stock_sim: bool = False) -> gym.Env:
     """An env whose observation and action suit `APFController` (`controller_config`).
 
     Policy frequency = simulation frequency unless given; `render_mode="rgb_array"` when
     `render`; density -> vehicles_density; env_config: further highway-env config keys
-    (`check_env_config`).
+    (`check_env_config`); the road is `fast_road.FastRoad` (the same results, faster) where the
+    installed highway-env is verified for it, unless `stock_sim`.
     """
     base = default_config(env_id)
     extra = check_env_config(env_id, env_config or {})
@@ -147,14 +149,25 @@ def make_env(env_id: str, density: float | None = None, render: bool = False,
         config["vehicles_count"] = vehicles_count
     if render:
         use_offscreen_video_driver()
-    return _rewardless_class(env_id)(config=config, render_mode="rgb_array" if render else None)
+    fast = not stock_sim and fast_road_verified()
+    return _env_subclass(env_id, fast)(config=config, render_mode="rgb_array" if render else None)
+
+
+def fast_road_verified() -> bool:
+    """Whether the installed highway-env is a release `fast_road` was verified on."""
+    from importlib.metadata import version
+
+    from apf_highway.fast_road import VERIFIED_VERSIONS
+
+    return version("highway-env") in VERIFIED_VERSIONS
 
 
 @functools.cache
-def _rewardless_class(env_id: str) -> type:
-    """`env_id`'s class without rewards: merge-v0 and roundabout-v0 (highway-env 1.12.1) compute
-    theirs with `action in [0, 2]`, which raises for a continuous action array. No driver here
-    uses rewards, so every env reports 0."""
+def _env_subclass(env_id: str, fast_road: bool) -> type:
+    """`env_id`'s class without rewards, and with `fast_road.FastRoad` after every reset when
+    `fast_road`. Rewards: merge-v0 and roundabout-v0 (highway-env 1.12.1) compute theirs with
+    `action in [0, 2]`, which raises for a continuous action array; no driver here uses rewards,
+    so every env reports 0."""
     base = _env_class(env_id)
 
     def _rewards(self, action) -> dict:
@@ -163,7 +176,17 @@ def _rewardless_class(env_id: str) -> type:
     def _reward(self, action) -> float:
         return 0.0
 
-    return type(f"{base.__name__}NoReward", (base,), {"_rewards": _rewards, "_reward": _reward})
+    members = {"_rewards": _rewards, "_reward": _reward}
+    if fast_road:
+        from apf_highway.fast_road import accelerate
+
+        def _reset(self) -> None:
+            base._reset(self)
+            accelerate(self.road)
+
+        members["_reset"] = _reset
+    name = f"{base.__name__}NoReward{'FastRoad' if fast_road else ''}"
+    return type(name, (base,), members)
 
 
 def simulation_frequency(env_id: str) -> int:

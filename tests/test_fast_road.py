@@ -1,0 +1,63 @@
+"""The fast road answers as highway-env's own road does, tie-breaking included."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+from highway_env.road.road import Road, RoadNetwork
+from highway_env.vehicle.kinematics import Vehicle
+
+from apf_highway.bench import Experiment
+from apf_highway.fast_road import FastRoad
+from apf_highway.highway import make_env
+
+
+def _check_module():
+    path = Path(__file__).parents[1] / "experiments" / "check_fast_road.py"
+    spec = importlib.util.spec_from_file_location("check_fast_road", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_neighbours_match_highway_env_with_ties_and_cars_off_the_lane():
+    network = RoadNetwork.straight_road_network(lanes=3, length=1000)
+    rng = np.random.default_rng(7)
+    stock = Road(network=network)
+    lane_of = [int(k) for k in rng.integers(0, 3, 40)]
+    s_of = [float(s) for s in rng.choice([100.0, 120.0, 150.0, 150.0, 180.0], 40)]  # ties
+    for lane_id, s in zip(lane_of, s_of, strict=True):
+        lane = network.get_lane(("0", "1", lane_id))
+        stock.vehicles.append(Vehicle(stock, lane.position(s, rng.uniform(-2.4, 2.4)), 0.0, 20.0))
+    fast = FastRoad(network=network, vehicles=stock.vehicles)
+    fast._lanes_now = {}  # as during an act phase
+    for vehicle in stock.vehicles:
+        for lane_id in range(3):
+            index = ("0", "1", lane_id)
+            assert fast.neighbour_vehicles(vehicle, index) == stock.neighbour_vehicles(
+                vehicle, index)
+    fast._lanes_now = None  # outside it: highway-env's own method
+    assert fast.neighbour_vehicles(stock.vehicles[0]) == stock.neighbour_vehicles(
+        stock.vehicles[0])
+
+
+def test_make_env_uses_the_fast_road_unless_asked_for_the_stock_one():
+    env = make_env("highway-fast-v0")
+    env.reset(seed=0)
+    assert type(env.unwrapped.road) is FastRoad
+    env = make_env("highway-fast-v0", stock_sim=True)
+    env.reset(seed=0)
+    assert type(env.unwrapped.road) is Road
+    keys = [k for k, _ in Experiment(seeds=(0,), controllers=("idm-mobil",),
+                                     stock_sim=True).specs()]
+    assert keys[0][3] == '{"sim.stock":true}'  # recorded in the row
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("env_id, seed", [("highway-fast-v0", 2020), ("merge-v0", 2021),
+                                          ("roundabout-v0", 2022)])
+def test_every_vehicle_state_is_identical_to_the_stock_road(env_id, seed):
+    compared, differing, same_metrics = _check_module().compare(env_id, seed, "focal-relative",
+                                                                duration_s=10)
+    assert compared > 100 and differing == 0 and same_metrics
