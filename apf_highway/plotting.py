@@ -99,23 +99,30 @@ def sweep_figure(summary: list[dict], key: str):
     return fig
 
 
-def compare_figure(compared: list[dict]):
-    """Paired differences against the baseline with their 95 % intervals: one panel per metric,
-    one row per (controller, condition); a dashed line at no difference."""
-    metrics = sorted({r["metric"] for r in compared}, key=[r["metric"] for r in compared].index)
-    labels = sorted({_label(r) for r in compared}, key=[_label(r) for r in compared].index)
-    fig, axes = subplots(1, len(metrics), figsize=(3.0 * len(metrics), 0.35 * len(labels) + 1.6),
+def compare_figure(compared: list[dict], columns: int = 4):
+    """Paired differences against the baseline with their 95 % intervals: one panel per metric
+    (`columns` to a row), one line per (controller, condition); a dashed line at no
+    difference."""
+    metrics = list(dict.fromkeys(r["metric"] for r in compared))
+    labels = list(dict.fromkeys(_label(r) for r in compared))
+    cols = min(columns, len(metrics))
+    rows = -(-len(metrics) // cols)
+    fig, axes = subplots(rows, cols, figsize=(3.6 * cols, rows * (0.3 * len(labels) + 1.2)),
                          sharey=True, squeeze=False)
     y = {label: i for i, label in enumerate(labels)}
-    for ax, metric in zip(axes[0], metrics, strict=True):
-        for r in (r for r in compared if r["metric"] == metric):
+    for k, ax in enumerate(axes.flat):
+        if k >= len(metrics):
+            ax.set_visible(False)
+            continue
+        for r in (r for r in compared if r["metric"] == metrics[k]):
             ax.errorbar(r["mean_diff"], y[_label(r)],
                         xerr=[[r["mean_diff"] - r["ci_low"]], [r["ci_high"] - r["mean_diff"]]],
                         fmt="o", color=COLOURS.get(r["controller"], "k"), capsize=3)
         ax.axvline(0.0, color="k", lw=0.8, ls="--")
-        ax.set_title(metric, fontsize=8)
+        ax.set_title(metrics[k], fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0, 0].set_yticks(range(len(labels)), labels, fontsize=7)
+    for ax in axes[:, 0]:
+        ax.set_yticks(range(len(labels)), labels, fontsize=7)
     axes[0, 0].invert_yaxis()
     fig.suptitle(f"difference to {compared[0]['baseline']} on the same seeds (95 % CI)",
                  fontsize=9)

@@ -1,7 +1,7 @@
 """Do two benchmark runs drive the same episodes? Compares the behaviour columns (not the timing
 ones) episode by episode, for the episodes both runs hold.
 
-    python experiments/compare_episodes.py OLD NEW [--controllers a,b]
+    python experiments/compare_episodes.py OLD NEW [--controllers a,b] [--ignore-sim]
 
 OLD, NEW: a bench output folder (its results.sqlite, full precision) or an episodes.csv file
 (as written, rounded). Prints how many episodes are in both and how many match exactly; exits 1
@@ -10,6 +10,7 @@ if any differs.
 
 import argparse
 import csv
+import json
 import sqlite3
 import sys
 from pathlib import Path
@@ -17,6 +18,13 @@ from pathlib import Path
 KEY = ("controller", "env", "density", "params", "seed")
 BEHAVIOUR = ("crashed", "offroad", "sim_time_s", "distance_m", "mean_speed_mps", "min_ttc_s",
              "min_gap_m", "rms_jerk_mps3", "lane_changes")
+
+
+def _without_sim(params: str) -> str:
+    """A row's params without the stock-road marker (to pair a --stock-sim run with its twin)."""
+    values = json.loads(params)
+    values.pop("sim.stock", None)
+    return json.dumps(values, separators=(",", ":"))
 
 
 def load(path: Path) -> dict:
@@ -36,12 +44,17 @@ def main() -> int:
     parser.add_argument("old", type=Path)
     parser.add_argument("new", type=Path)
     parser.add_argument("--controllers", help="only these (comma-separated)")
+    parser.add_argument("--ignore-sim", action="store_true",
+                        help="pair rows that differ only in the stock-road marker")
     args = parser.parse_args()
     try:
         old, new = load(args.old), load(args.new)
     except (OSError, sqlite3.Error, KeyError) as exc:
         print(f"compare_episodes: cannot read the runs: {exc}", file=sys.stderr)
         return 2
+    if args.ignore_sim:
+        old, new = ({(k[0], k[1], k[2], _without_sim(k[3]), k[4]): v for k, v in run.items()}
+                    for run in (old, new))
     wanted = set(args.controllers.split(",")) if args.controllers else None
     common = [k for k in new if k in old and (wanted is None or k[0] in wanted)]
     differ = [k for k in common if old[k] != new[k]]
