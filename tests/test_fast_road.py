@@ -1,8 +1,5 @@
 """The fast road answers as highway-env's own road does, tie-breaking included."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 from highway_env.road.road import Road, RoadNetwork
@@ -14,11 +11,9 @@ from apf_highway.highway import make_env
 
 
 def _check_module():
-    path = Path(__file__).parents[1] / "experiments" / "check_fast_road.py"
-    spec = importlib.util.spec_from_file_location("check_fast_road", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    from experiment_scripts import load
+
+    return load("check_fast_road")
 
 
 def test_neighbours_match_highway_env_with_ties_and_cars_off_the_lane():

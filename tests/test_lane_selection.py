@@ -136,14 +136,9 @@ def test_front_fade_never_relaxes_a_slower_or_too_close_leader(fade):
 
 
 def _slow_steps():
-    import importlib.util
-    from pathlib import Path
+    from experiment_scripts import load
 
-    path = Path(__file__).parents[1] / "experiments" / "slow_steps.py"
-    spec = importlib.util.spec_from_file_location("slow_steps", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load("slow_steps")
 
 
 def test_slow_steps_names_what_keeps_the_ego_from_a_better_lane():
