@@ -31,7 +31,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from apf_highway import fields, step
+from apf_highway import fields, route, step
 from apf_highway.errors import UsageError
 from apf_highway.params import FieldParams, Params
 from apf_highway.scene import (
@@ -106,6 +106,7 @@ class APFController:
         self.config = step.initial_config(fields.SHAPE_CODES[shape], 1.0, 5.0)
         self.state = step.initial_state()
         self.tracker: LaneTracker | None = None
+        self.route: route.Route | None = None
         self._last: Decision | tuple | None = None
 
     def reset(self, env) -> None:
@@ -118,6 +119,7 @@ class APFController:
                 f"the controller needs ContinuousAction, got {type(action).__name__}; "
                 f"{HOW_TO_CONFIGURE}")
         self.tracker = LaneTracker(core.road.network)
+        self.route = route.plan(core)
         self.longitudinal, self.lateral = action.longitudinal, action.lateral
         self.accel_range = action.acceleration_range
         self.steer_range = action.steering_range
@@ -140,24 +142,17 @@ class APFController:
     def act(self, obs: np.ndarray) -> np.ndarray:
         """One policy step: observation -> normalised action in [-1, 1].
 
-        On a straight road the ego was already on, the whole step is one compiled call
-        (`step.straight_step`), and its `Decision` (`last`) is only made when asked for;
-        otherwise the scene is built in Python and `decide` runs.
+        On a route (an env with a destination, `route.plan`) the step is one compiled call
+        (`step.route_step`). Otherwise, on a straight road the ego was already on, it is one
+        compiled call too (`step.straight_step`), and its `Decision` (`last`) is only made when
+        asked for; on a new road or a curved one the scene is built in Python and `decide` runs.
         """
         obs = np.ascontiguousarray(obs, dtype=np.float64)
-        road = self.tracker.road_now
-        result = None
-        if road is not None and road.straight is not None and obs.ndim == 2 and (
-                obs.shape[1] == len(FEATURES)):
-            result = step.straight_step(obs, road.straight, self.config, self.state,
-                                        *self._records)
-        if result is not None and result.lane >= 0:
-            self.tracker.stay_on(result.lane)
-            accel, steering = result.accel_mps2, result.steering_rad
-            self._last = (result, obs, road)
-        else:  # a new road, a curved one, or an observation to check
-            self._last = decision = self.decide(build_scene(obs, self.tracker))
-            accel, steering = decision.accel_mps2, decision.steering_rad
+        readable = obs.ndim == 2 and obs.shape[1] == len(FEATURES)
+        if self.route is not None:
+            accel, steering = self._route_act(obs, readable)
+        else:
+            accel, steering = self._lane_act(obs, readable)
         if not (math.isfinite(accel) and math.isfinite(steering)):
             raise NonFiniteActionError(
                 f"{self.shape} computed a non-finite command (acceleration {accel}, steering "
@@ -169,6 +164,36 @@ class APFController:
         if self.longitudinal and self.lateral:
             return np.array((accel, steering), dtype=np.float32)
         return np.array((steering,) if self.lateral else (accel,), dtype=np.float32)
+
+    def _route_act(self, obs: np.ndarray, readable: bool) -> tuple[float, float]:
+        result = step.route_step(obs, self.route.table, self.config, self.state,
+                                 *self._records) if readable else None
+        if result is None or result.lane < 0:
+            build_scene(obs, self.tracker)  # raises the error naming what is wrong
+        self._last = Decision(result.accel_mps2, result.steering_rad, result.target, self.shape,
+                              self.params.field, functools.partial(build_scene, obs,
+                                                                   self.tracker))
+        return result.accel_mps2, result.steering_rad
+
+    def _lane_act(self, obs: np.ndarray, readable: bool) -> tuple[float, float]:
+        road = self.tracker.road_now
+        result = None
+        if road is not None and road.straight is not None and readable:
+            result = step.straight_step(obs, road.straight, self.config, self.state,
+                                        *self._records)
+        if result is not None and result.lane >= 0:
+            self.tracker.stay_on(result.lane)
+            self._last = (result, obs, road)
+            return result.accel_mps2, result.steering_rad
+        # a new road, a curved one, or an observation to check
+        self._last = decision = self.decide(build_scene(obs, self.tracker))
+        return decision.accel_mps2, decision.steering_rad
+
+    @property
+    def conflict_m(self) -> float:
+        """On a route: how far along the path the ego's centre may go before the nearest
+        conflict (held short of it), at the last step [m] (inf for none)."""
+        return float(self.state[0]["conflict_m"])
 
     @property
     def last(self) -> Decision | None:

@@ -6,6 +6,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from apf_highway import route
 from apf_highway.controller import APFController
 from apf_highway.errors import UsageError
 from apf_highway.fields import SHAPES
@@ -64,7 +65,8 @@ def drive(env, driver, obs, on_frame: Callable | None = None) -> EpisodeMetrics:
     """Reset `driver` on the (already reset) env and step until the episode ends."""
     driver.reset(env)
     core = env.unwrapped
-    recorder = MetricsRecorder(1.0 / core.config["policy_frequency"])
+    recorder = MetricsRecorder(1.0 / core.config["policy_frequency"], route.plan(core),
+                               getattr(core, "has_arrived", None))
     if on_frame:
         on_frame(env, driver)
     done = False

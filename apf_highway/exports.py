@@ -26,10 +26,11 @@ EPISODE_COLUMNS = ("controller", "env", "seed", "density", "params", "crashed", 
                    "speed_limit_ok", "min_lon_accel_mps2", "max_lon_accel_mps2",
                    "max_abs_lat_accel_mps2", "max_abs_yaw_rate_radps",
                    "max_abs_yaw_accel_radps2", "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3",
-                   "comfortable")
-FLAGS = ("crashed", "offroad", "crashed_at_fault", "ttc_ok", "speed_limit_ok", "comfortable")
+                   "comfortable", "arrived", "route_progress_m")
+FLAGS = ("crashed", "offroad", "crashed_at_fault", "ttc_ok", "speed_limit_ok", "comfortable",
+         "arrived")
 RATES = {"at_fault": "crashed_at_fault", "comfortable": "comfortable", "ttc_ok": "ttc_ok",
-         "speed_limit_ok": "speed_limit_ok"}
+         "speed_limit_ok": "speed_limit_ok", "arrived": "arrived"}
 """Summary rate columns (with Wilson intervals) -> the episode flag they count."""
 SUMMARY_COLUMNS = ("controller", "env", "density", "params", "episodes", "collision_rate",
                    "collision_ci_low", "collision_ci_high", "offroad_rate", "mean_speed_mps",
@@ -37,7 +38,8 @@ SUMMARY_COLUMNS = ("controller", "env", "density", "params", "episodes", "collis
                    "rms_jerk_mps3", "lane_changes", "controller_us", "env_step_us",
                    *(f"{name}{part}" for name in RATES
                      for part in ("_rate", "_ci_low", "_ci_high")),
-                   "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3", "min_ttc_projected_s")
+                   "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3", "min_ttc_projected_s",
+                   "route_progress_m")
 
 
 def _file_mode() -> int:
@@ -129,6 +131,7 @@ def summarise(rows: list[dict]) -> list[dict]:
             "max_abs_lon_jerk_mps3": _median(items, "max_abs_lon_jerk_mps3"),
             "max_abs_jerk_mps3": _median(items, "max_abs_jerk_mps3"),
             "min_ttc_projected_s": _median(items, "min_ttc_projected_s"),
+            "route_progress_m": _mean(items, "route_progress_m"),
         })
     return summary
 
@@ -158,7 +161,8 @@ def summary_markdown(summary: list[dict]) -> str:
     """A Markdown table: collision rate with its Wilson interval, speed with its t interval;
     TTC, controller and env-step times are medians over episodes of per-episode values."""
     header = ["controller", "env", "density", "params", "episodes", "collisions [95 % CI]",
-              "at fault [95 % CI]", "off road", "mean speed m/s [95 % CI]", "median min TTC s",
+              "at fault [95 % CI]", "off road", "arrived [95 % CI]",
+              "mean speed m/s [95 % CI]", "median min TTC s",
               "RMS jerk m/s^3", "comfortable [95 % CI]", "TTC ok [95 % CI]", "lane changes",
               "controller us", "env step us"]
     rows = [[s["controller"], s["env"], f"{s['density']:g}", s["params"] or "{}",
@@ -166,7 +170,7 @@ def summary_markdown(summary: list[dict]) -> str:
              f"{100 * s['collision_rate']:.1f} % [{100 * s['collision_ci_low']:.1f}, "
              f"{100 * s['collision_ci_high']:.1f}]",
              _rate_cell(s, "at_fault"),
-             f"{100 * s['offroad_rate']:.0f} %",
+             f"{100 * s['offroad_rate']:.0f} %", _rate_cell(s, "arrived"),
              f"{s['mean_speed_mps']:.2f} [{s['mean_speed_ci_low']:.2f}, "
              f"{s['mean_speed_ci_high']:.2f}]",
              f"{s['min_ttc_s']:.2f}", f"{s['rms_jerk_mps3']:.2f}",

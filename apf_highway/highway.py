@@ -17,10 +17,12 @@ import highway_env  # noqa: F401  (registers the envs)
 import numpy as np
 from highway_env.vehicle.behavior import IDMVehicle
 
+from apf_highway import route
 from apf_highway.errors import UsageError
 from apf_highway.scene import FEATURES
 
-ENVS = ("highway-v0", "highway-fast-v0", "merge-v0", "roundabout-v0", "racetrack-v0")
+ENVS = ("highway-v0", "highway-fast-v0", "merge-v0", "roundabout-v0", "racetrack-v0",
+        "intersection-v0")
 OBSERVED_VEHICLES = 15
 
 
@@ -177,6 +179,8 @@ def _env_subclass(env_id: str, fast_road: bool) -> type:
         return 0.0
 
     members = {"_rewards": _rewards, "_reward": _reward}
+    if "_spawn_vehicle" in vars(base) and "step" in vars(base):
+        members.update(_spawning_at_own_rate(base))
     if fast_road:
         from apf_highway.fast_road import accelerate
 
@@ -189,6 +193,30 @@ def _env_subclass(env_id: str, fast_road: bool) -> type:
     return type(name, (base,), members)
 
 
+def _spawning_at_own_rate(base: type) -> dict:
+    """intersection-v0 (highway-env 1.12.1) tries to spawn a car at every `step`, so the traffic
+    it makes grows with the policy frequency: at 15 Hz it would be 15 times its own (1 Hz
+    default). These members keep highway-env's own rate: a step spawns only when it crosses a
+    period of the env's default policy frequency; the cars placed at reset are untouched."""
+    own_hz = float(base.default_config()["policy_frequency"])
+
+    def step(self, action):
+        before = self.time
+        self._spawn_this_step = math.floor(before * own_hz + 1e-9) != math.floor(
+            (before + 1.0 / self.config["policy_frequency"]) * own_hz + 1e-9)
+        try:
+            return base.step(self, action)
+        finally:
+            self._spawn_this_step = None
+
+    def _spawn_vehicle(self, *args, **kwargs):
+        if getattr(self, "_spawn_this_step", None) is False:
+            return None
+        return base._spawn_vehicle(self, *args, **kwargs)
+
+    return {"step": step, "_spawn_vehicle": _spawn_vehicle}
+
+
 def simulation_frequency(env_id: str) -> int:
     """Simulation frequency of `env_id` [Hz]: the policy and video frame rate by default."""
     return int(default_config(env_id)["simulation_frequency"])
@@ -197,8 +225,12 @@ def simulation_frequency(env_id: str) -> int:
 class IDMReference:
     """highway-env's IDMVehicle (IDM + MOBIL) drives the ego from the same start state.
 
-    The action returned is ignored by the IDM vehicle; its target speed is the controller's
-    desired speed, so both drivers pursue the same goal.
+    The action returned is ignored by the IDM vehicle. On an env with a destination
+    (`route.destination`: roundabout-v0, intersection-v0) it gets highway-env's own set-up for
+    that env's ego: the route to the destination, and the target speed of the env's own action
+    nearest the ego's start speed (`own_target_speed`: 8 m/s on roundabout-v0, 9 m/s on
+    intersection-v0). Elsewhere its target speed is the controller's desired speed
+    (`target_speed_mps`), so both drivers pursue the same goal.
     """
 
     name = "idm-mobil"
@@ -210,14 +242,28 @@ class IDMReference:
     def reset(self, env) -> None:
         core = env.unwrapped
         old = core.vehicle
+        goal = route.destination(core)
+        target = self.target_speed_mps if goal is None else own_target_speed(core, old.speed)
         ego = IDMVehicle(core.road, old.position, heading=old.heading, speed=old.speed,
-                         target_speed=self.target_speed_mps)
+                         target_speed=target)
+        if goal is not None:
+            ego.plan_route_to(goal)
         core.road.vehicles[core.road.vehicles.index(old)] = ego
         core.controlled_vehicles[0] = ego
         self.size = core.action_type.space().shape[0]
 
     def act(self, obs) -> np.ndarray:
         return np.zeros(self.size, dtype=np.float32)
+
+
+def own_target_speed(core, speed_mps: float) -> float:
+    """The target speed highway-env gives its own ego at the start: of the env's default
+    action's `target_speeds`, the one nearest `speed_mps` [m/s] (its MDPVehicle's choice);
+    `speed_mps` itself when the default action has none."""
+    speeds = type(core).default_config().get("action", {}).get("target_speeds")
+    if not speeds:
+        return float(speed_mps)
+    return float(min(speeds, key=lambda v: abs(v - speed_mps)))
 
 
 def staged_scene(env_id: str, ego: tuple[int, float, float],
@@ -248,5 +294,38 @@ def staged_scene(env_id: str, ego: tuple[int, float, float],
                          target_speed=speed, enable_lane_change=False)
         if cut_in and k in cut_in:
             car.target_lane_index = (start, end, cut_in[k])
+        road.vehicles.append(car)
+    return env, core.observation_type.observe()
+
+
+def staged_route_scene(env_id: str, ego: tuple[tuple, float, float],
+                       cars: list[tuple[tuple, float, float, str]], env_config: dict | None = None,
+                       render: bool = False):
+    """A hand-built scene on an env with a destination (roundabout-v0, intersection-v0):
+    (env, first observation). The env's own cars are removed (intersection-v0 spawns none).
+
+    ego: (lane index, s [m], speed [m/s]); cars: (lane index, s, speed, destination node) of IDM
+    cars that follow highway-env's route to their destination at that speed.
+    """
+    config = dict(env_config or {})
+    if env_id == "intersection-v0":
+        config.setdefault("spawn_probability", 0.0)
+    env = make_env(env_id, env_config=config, render=render)
+    env.reset(seed=0)
+    core = env.unwrapped
+    road = core.road
+    vehicle = core.vehicle
+    road.vehicles = [vehicle]
+    lane_index, s, speed = ego
+    lane = road.network.get_lane(lane_index)
+    vehicle.position = lane.position(s, 0.0)
+    vehicle.heading = lane.heading_at(s)
+    vehicle.speed = speed
+    vehicle.on_state_update()
+    for lane_index, s, speed, goal in cars:
+        lane = road.network.get_lane(lane_index)
+        car = IDMVehicle(road, lane.position(s, 0.0), lane.heading_at(s), speed,
+                         target_speed=speed)
+        car.plan_route_to(goal)
         road.vehicles.append(car)
     return env, core.observation_type.observe()

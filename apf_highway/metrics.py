@@ -8,6 +8,7 @@ nuPlan's closed-loop metrics.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -15,6 +16,7 @@ import numpy as np
 from apf_highway import safety
 from apf_highway.comfort import Comfort, comfort
 from apf_highway.lane_frame import to_lane_frame
+from apf_highway.route import Route
 
 TTC_CAP_S = 99.0
 GAP_SEARCH_RADIUS_M = 60.0
@@ -51,6 +53,8 @@ class EpisodeMetrics:
     max_abs_lon_jerk_mps3: float
     max_abs_jerk_mps3: float
     comfortable: bool
+    arrived: bool
+    route_progress_m: float
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -59,8 +63,14 @@ class EpisodeMetrics:
 class MetricsRecorder:
     """Accumulates per-step quantities of the ego; `result()` summarises them."""
 
-    def __init__(self, dt_s: float) -> None:
+    def __init__(self, dt_s: float, route: Route | None = None,
+                 has_arrived: Callable | None = None) -> None:
+        """dt_s: the step [s]; route: the ego's (`route.plan`), None for an env without a
+        destination; has_arrived: the env's own arrival test of a vehicle, where it has one."""
         self.dt = dt_s
+        self.route, self.has_arrived = route, has_arrived
+        self.arrived = False
+        self.route_start_m = self.route_max_m = None
         self.crashed = self.offroad = False
         self.speeds: list[float] = []
         self.min_ttc = TTC_CAP_S
@@ -87,6 +97,7 @@ class MetricsRecorder:
         if lane.speed_limit:
             self.max_overspeed = max(self.max_overspeed, float(ego.speed - lane.speed_limit))
         self.offroad |= not bool(ego.on_road)
+        self._progress(ego)
         s_ego, _ = lane.local_coordinates(ego.position)
         heading_err = ego.heading - lane.heading_at(s_ego)
         self.speeds.append(float(ego.speed * np.cos(heading_err)))
@@ -100,6 +111,21 @@ class MetricsRecorder:
             self.controller_s.append(controller_s)
         if env_step_s is not None:
             self.env_step_s.append(env_step_s)
+
+    def _progress(self, ego) -> None:
+        """Route progress and arrival: the env's own `has_arrived` where it has one, else the
+        ego on the route's last road (roundabout-v0: leaving the ring at the planned exit)."""
+        if self.route is None:
+            return
+        s, _ = self.route.coords(ego.position)
+        if self.route_start_m is None:
+            self.route_start_m = self.route_max_m = s
+        self.route_max_m = max(self.route_max_m, min(s, self.route.end_s_m))
+        if self.has_arrived is not None:
+            self.arrived |= bool(self.has_arrived(ego))
+        else:
+            self.arrived |= tuple(ego.lane_index[:2]) == tuple(self.route.lanes[-1][:2]) or (
+                s >= self.route.end_s_m)
 
     def _neighbours(self, core, ego, lane, s_ego: float) -> None:
         """Update the minimum bumper gap to any car and the minimum TTC to the leader."""
@@ -161,6 +187,12 @@ class MetricsRecorder:
             max_overspeed_mps=self.max_overspeed,
             speed_limit_ok=self.max_overspeed <= MAX_OVERSPEED_MPS,
             **comfy.to_dict(),
+            # without a destination nothing can be reached (arrived 0) and the route is
+            # straight on: its progress is the distance driven
+            arrived=self.arrived,
+            route_progress_m=float(self.route_max_m - self.route_start_m) if (
+                self.route is not None and self.route_start_m is not None) else float(
+                speeds.sum() * self.dt),
         )
 
 

@@ -165,6 +165,14 @@ class ControllerParams(_Validated):
     brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
     brake_engage_mps2: float = _p(1.0, 0.0, doc="braking authority engages above this need [m/s^2]")
     corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
+    route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
+                                                    "and curves, this time x speed [s]")
+    route_horizon_min_m: float = _p(25.0, 1.0, 300.0, doc="route: ... and at least this far [m]")
+    lateral_accel_max_mps2: float = _p(4.0, 0.0, 20.0, strict=True,
+                                       doc="route: a curve's speed keeps v^2 x curvature under "
+                                           "this [m/s^2]")
+    curve_decel_mps2: float = _p(2.0, 0.0, 10.0, strict=True,
+                                 doc="route: slowing for a curve or speed limit ahead [m/s^2]")
 
 
 @dataclass(frozen=True)

@@ -66,6 +66,15 @@ BAD_EGO_ROW = -2
 # Columns of a road table (`scene.Road.straight`): one row per lane of a straight road.
 START_X, START_Y, DIR_X, DIR_Y, LAT_X, LAT_Y, LENGTH, WIDTH, SPEED_LIMIT = range(9)
 
+# Columns of a path table (`route.Route.table`): one row per sample along a route: position [m],
+# heading [rad], arc length [m], lane width [m], speed limit [m/s] (inf for none), curvature
+# [1/m], arc length where the sample's lane begins on the path [m].
+(PATH_X, PATH_Y, PATH_HEADING, PATH_S, PATH_WIDTH, PATH_SPEED_LIMIT, PATH_CURVATURE,
+ PATH_LANE_START) = range(8)
+PATH_COLUMNS = 8
+PATH_SEARCH_BACK, PATH_SEARCH_AHEAD = 10, 40
+"""The ego's nearest path sample is searched this many samples behind and ahead of the last."""
+
 CONFIG_DTYPE = np.dtype([("shape", np.int64), ("dt_s", np.float64),
                          ("vehicle_length_m", np.float64)])
 """An episode's constants: shape code, policy period [s], ego length [m]."""
@@ -73,10 +82,13 @@ CONFIG_DTYPE = np.dtype([("shape", np.int64), ("dt_s", np.float64),
 STATE_DTYPE = np.dtype([("t_s", np.float64), ("steering_rad", np.float64),
                         ("target", np.int64), ("origin", np.int64),
                         ("last_change_t_s", np.float64), ("seeking", np.int64),
-                        ("seek_since_s", np.float64)])
+                        ("seek_since_s", np.float64), ("path_index", np.int64),
+                        ("conflict_m", np.float64)])
 """An episode's state: time [s], last steering command [rad], and the lane selector's: the target
 lane, the lane a change under way started from, the time of the last change [s], the lane being
-sought and since when [s] (lanes as positions in the road's lanes, `NO_LANE` for none)."""
+sought and since when [s] (lanes as positions in the road's lanes, `NO_LANE` for none); on a
+route, the path sample nearest the ego (-1 before the first step) and the distance along the path
+the ego's centre may go before the nearest conflict [m] (inf for none)."""
 
 
 def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarray:
@@ -87,7 +99,8 @@ def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarr
 def initial_state() -> np.ndarray:
     """A one-element `STATE_DTYPE` array: t = 0, no steering, no target, no change yet, not
     seeking."""
-    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, NO_LANE, -np.inf)], dtype=STATE_DTYPE)
+    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, NO_LANE, -np.inf, -1, np.inf)],
+                    dtype=STATE_DTYPE)
 
 
 class LaneScene(NamedTuple):
@@ -304,8 +317,25 @@ def one_geometry(shape, vx, vy, ego_vs, ego_vd, fp):
 def one_eta(rs, rd, geo, buffer_s, fp):
     """`fields.obstacle_eta` of one obstacle at centre offset (rs, rd) [m]: (eta, d eta/ds,
     d eta/dd); buffer_s: the minimum buffer's semi-axis along s [m]."""
+    return gap_eta(rs, rd, fp.length_m, fp.width_m, geo, buffer_s, fp)
+
+
+@_jit
+def footprint_extents(relative_heading, fp):
+    """The centre distances [m] along s and across d at which an obstacle whose heading is
+    `relative_heading` [rad] off the frame's touches an ego aligned with the frame: the two
+    footprints' half-extents summed (length_m and width_m for a car parallel to the ego)."""
+    c, s = abs(math.cos(relative_heading)), abs(math.sin(relative_heading))
+    half_l, half_w = fp.length_m / 2, fp.width_m / 2
+    return half_l + half_l * c + half_w * s, half_w + half_l * s + half_w * c
+
+
+@_jit
+def gap_eta(rs, rd, extent_s, extent_d, geo, buffer_s, fp):
+    """`one_eta` for footprints that touch at centre distances extent_s, extent_d [m]
+    (`footprint_extents`): the field is evaluated on the gap vector beyond them."""
     ux, uy, a, b, e, p, focal = geo
-    excess_s, excess_d = abs(rs) - fp.length_m, abs(rd) - fp.width_m
+    excess_s, excess_d = abs(rs) - extent_s, abs(rd) - extent_d
     gs = math.copysign(excess_s, rs) if excess_s > 0 else 0.0  # footprint_gap
     gd = math.copysign(excess_d, rd) if excess_d > 0 else 0.0
     if focal:
@@ -687,3 +717,211 @@ def straight_step(obs, table, config, state, field, road, controller):
                       table[lane, SPEED_LIMIT], heading,
                       math.atan2(table[lane, DIR_Y], table[lane, DIR_X]), speed)
     return control_step(scene, config, state, field, road, controller)
+
+
+# --- routes: a path through the network (`route`) ---------------------------------------------
+@_jit
+def path_coords(x, y, path, hint):
+    """(sample, s, d) of a world point [m] on a path table: its nearest sample (searched from
+    `PATH_SEARCH_BACK` samples behind `hint` to `PATH_SEARCH_AHEAD` ahead, or over the whole
+    path when hint < 0) and the point's arc length s and lateral offset d [m] in that sample's
+    frame (highway-env's lateral sign)."""
+    lo, hi = 0, path.shape[0]
+    if hint >= 0:
+        lo, hi = max(hint - PATH_SEARCH_BACK, 0), min(hint + PATH_SEARCH_AHEAD, path.shape[0])
+    best, best_d2 = lo, np.inf
+    for j in range(lo, hi):
+        dx, dy = x - path[j, PATH_X], y - path[j, PATH_Y]
+        d2 = dx * dx + dy * dy
+        if d2 < best_d2:
+            best, best_d2 = j, d2
+    c, s = math.cos(path[best, PATH_HEADING]), math.sin(path[best, PATH_HEADING])
+    dx, dy = x - path[best, PATH_X], y - path[best, PATH_Y]
+    return best, path[best, PATH_S] + dx * c + dy * s, -dx * s + dy * c
+
+
+@_jit
+def path_heading_at(path, j, s_m):
+    """The path's heading at arc length s_m [m], searched forward from sample j, interpolated
+    between samples [rad]."""
+    n = path.shape[0]
+    while j + 1 < n and path[j + 1, PATH_S] <= s_m:
+        j += 1
+    if j + 1 >= n:
+        return path[n - 1, PATH_HEADING]
+    h0 = path[j, PATH_HEADING]
+    w = (s_m - path[j, PATH_S]) / max(path[j + 1, PATH_S] - path[j, PATH_S], TINY_M)
+    return h0 + min(max(w, 0.0), 1.0) * wrap_to_pi(path[j + 1, PATH_HEADING] - h0)
+
+
+@_jit
+def in_frame(ox, oy, ovx, ovy, px, py, heading):
+    """An obstacle's centre offset r = p - p_obs and velocity [m, m/s] in the frame at point
+    (px, py) with heading `heading` [rad]: (rs, rd, vs, vd)."""
+    c, s = math.cos(heading), math.sin(heading)
+    rx, ry = px - ox, py - oy
+    return rx * c + ry * s, -rx * s + ry * c, ovx * c + ovy * s, -ovx * s + ovy * c
+
+
+@_jit
+def half_extents(axis_rad, heading_rad, fp):
+    """A footprint's half-extents [m] along and across a direction `axis_rad` for a car heading
+    `heading_rad` [rad]."""
+    c, s = abs(math.cos(heading_rad - axis_rad)), abs(math.sin(heading_rad - axis_rad))
+    return fp.length_m / 2 * c + fp.width_m / 2 * s, fp.length_m / 2 * s + fp.width_m / 2 * c
+
+
+@_jit
+def crossing_eta(rs, rd, obs_heading, geo, buffer_s, fp):
+    """A field's eta [-] at centre offset (rs, rd) [m] (frame of an ego aligned with it) from an
+    obstacle heading `obs_heading` [rad] in that frame, for cars that meet at any angle: the gap
+    vector is measured along and across the field's own axis u, each component less both
+    footprints' half-extents along it, so a relative path that brings the footprints into
+    contact lies on the axis whatever the angle. (For parallel cars and an axis along the lane
+    this is `one_eta`'s lane-frame gap.) The minimum buffer stays in the ego's frame."""
+    ux, uy, a, b, e, p, focal = geo
+    axis = math.atan2(uy, ux)
+    ego_u, ego_n = half_extents(axis, 0.0, fp)
+    obs_u, obs_n = half_extents(axis, obs_heading, fp)
+    ru, rn = rs * ux + rd * uy, -rs * uy + rd * ux
+    excess_u, excess_n = abs(ru) - ego_u - obs_u, abs(rn) - ego_n - obs_n
+    gu = math.copysign(excess_u, ru) if excess_u > 0 else 0.0
+    gn = math.copysign(excess_n, rn) if excess_n > 0 else 0.0
+    eta = (math.sqrt(gu * gu + gn * gn) - e * gu) / p if focal else math.hypot(gu / a, gn / b)
+    if fp.buffer_s_m > 0 and fp.buffer_d_m > 0:
+        extent_s, extent_d = footprint_extents(obs_heading, fp)
+        excess_s, excess_d = abs(rs) - extent_s, abs(rd) - extent_d
+        eta = min(eta, math.hypot(max(excess_s, 0.0) / buffer_s,
+                                  max(excess_d, 0.0) / fp.buffer_d_m))
+    return max(eta, fp.eta_min)
+
+
+@_jit
+def field_reach(shape, speed_bound, buffer_s, fp):
+    """A centre distance [m] beyond which a car's field is 1 or more (`crossing_eta`) for any
+    relative speed up to `speed_bound` [m/s]: the farthest boundary point (a focal ellipse's
+    2a, a centred one's a, the circle's radius, the buffer's semi-axes) plus both footprints'
+    largest half-extents along and across (each at most (length + width) / 2 per car)."""
+    if shape == CIRCULAR:
+        field = fp.rho0_m
+    elif shape == CENTRED_ELLIPSE:
+        field = fp.centred_a_m
+    else:
+        poly = fp.poly_c1_s * speed_bound + fp.poly_c2_s2pm * speed_bound * speed_bound
+        field = 2.0 * max(fp.d_safe_m + fp.kv * poly, fp.b_m)
+    return max(field, buffer_s + fp.buffer_d_m) + 2.0 * (fp.length_m + fp.width_m)
+
+
+@_jit
+def route_speed(path, j_e, j_end, s_e, v_cap, cp):
+    """Desired speed on a route [m/s]: v_cap, the speed limits and the curves ahead (the speed
+    `lateral_accel_max_mps2` allows on each sample's curvature), each reachable by braking at
+    `curve_decel_mps2` over the distance to it."""
+    v_des = v_cap
+    for j in range(j_e, j_end + 1):
+        limit = min(path[j, PATH_SPEED_LIMIT], math.sqrt(
+            cp.lateral_accel_max_mps2 / max(path[j, PATH_CURVATURE], TINY_M)))
+        dist = max(path[j, PATH_S] - s_e, 0.0)
+        v_des = min(v_des, math.sqrt(limit * limit + 2.0 * cp.curve_decel_mps2 * dist))
+    return v_des
+
+
+@_jit
+def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, buffer_s, shape, fp, cp):
+    """What the cars ask of the ego's speed on its path, and their lateral force at the ego.
+
+    Each car's field (`crossing_eta`) is evaluated at the ego and on the path ahead (samples
+    j_e+1 .. j_end), each sample as the ego would be there: moving along the path at its speed
+    now (so `focal-relative` uses the relative velocity of the car and that ego). The first
+    sample inside the car's field (eta < 1) is the car's conflict point. A car with a conflict
+    point brakes the ego by its depth at the ego (push, as for a car in the path on a
+    highway) and asks it to stop `brake_gap_min_m` short of that point, or of the start of
+    the point's lane while the ego's front has not reached it (hold short of a junction or a
+    ring rather than stop inside it; once there, it holds), if it closes on it (the
+    closing speed: the ego's along the path less the car's along the path there, when it moves
+    away along it; a car crossing or coming towards the point asks the ego to stop short of it,
+    since braking cannot undo the car's own approach). Cars behind
+    the ego on its own path (followers) are left out. Returns (push, need [m/s^2, <= 0],
+    force_d, how far along the path the ego's centre may go before the nearest conflict [m],
+    inf for none)."""
+    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
+    push = need = force_d = 0.0
+    nearest = np.inf
+    front_m = fp.length_m / 2  # the ego's front bumper ahead of its centre
+    for i in range(1, obs.shape[0]):
+        if not is_present(obs, i):
+            continue
+        ox, oy = obs[i, 1] + ex, obs[i, 2] + ey
+        ovx, ovy = obs[i, 3] + evx, obs[i, 4] + evy
+        o_heading = math.atan2(obs[i, 6], obs[i, 5])
+        j_i, s_i, d_i = path_coords(ox, oy, path, -1)
+        if s_i < s_e and abs(d_i) < path[j_i, PATH_WIDTH]:
+            continue  # a follower on the ego's own path
+        # at the ego: the lateral force (lane-frame gap, as on a highway) and the depth
+        rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, ex, ey, h_e)
+        geo = one_geometry(shape, vs, vd, v_s, v_d, fp)
+        extent_s, extent_d = footprint_extents(o_heading - h_e, fp)
+        _, _, grad_d = gap_eta(rs, rd, extent_s, extent_d, geo, buffer_s, fp)
+        phi = repulsion_intensity(crossing_eta(rs, rd, o_heading - h_e, geo, buffer_s, fp))
+        force_d += fp.k_rep * phi * grad_d
+        reach = field_reach(shape, math.hypot(ovx, ovy) + abs(v_s), buffer_s, fp)
+        for j in range(j_e + 1, j_end + 1):
+            dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
+            if dx * dx + dy * dy > reach * reach:
+                continue  # beyond the farthest point any of its fields could reach
+            h = path[j, PATH_HEADING]
+            rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y], h)
+            geo = one_geometry(shape, vs, vd, v_s, 0.0, fp)
+            if crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp) < 1.0:
+                ahead = path[j, PATH_S] - s_e
+                # hold short of the lane the conflict is on while the ego has not entered it
+                # (a junction's or a ring's lane), else of the point itself
+                entry = path[j, PATH_LANE_START] - s_e - front_m
+                stop = entry if entry > 0 else ahead
+                nearest = min(nearest, stop)
+                push -= phi
+                closing = v_s - max(vs, 0.0)  # a car coming towards the point: stop short
+                room = stop - cp.brake_gap_min_m
+                if room <= MIN_ROOM_M and (entry > 0 or closing > 0):
+                    need = min(need, -cp.b_max_mps2)  # at the hold line: hold, no creeping on
+                elif closing > 0:
+                    need = min(need, -braking_need(closing, room))
+                break
+    return push, need, force_d, nearest
+
+
+@_jit
+def route_step(obs, path, config, state, field, road, controller):
+    """The whole policy step on a route's path table (`route.Route.table`): the ego's place on
+    the path, the cars' conflicts on it (`conflicts`), the desired speed (`route_speed`), the
+    commands. The ego keeps the route's lane (no lane changes). Returns a `StepResult` (lane 0;
+    `BAD_EGO_ROW` when the ego row of `obs` is absent or not finite, the state then untouched)."""
+    if not (obs[0, 0] > PRESENCE_MIN and np.isfinite(obs[0]).all()):
+        return StepResult(BAD_EGO_ROW, 0.0, 0.0, NO_LANE)
+    fp, rp, cp = field[0], road[0], controller[0]
+    cf, st = config[0], state[0]
+    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
+    heading, speed = math.atan2(obs[0, 6], obs[0, 5]), math.sqrt(evx * evx + evy * evy)
+    j_e, s_e, d_e = path_coords(ex, ey, path, st.path_index)
+    h_e = path[j_e, PATH_HEADING]
+    c, s = math.cos(h_e), math.sin(h_e)
+    v_s, v_d = evx * c + evy * s, -evx * s + evy * c
+    horizon = max(cp.route_horizon_min_m, cp.route_horizon_s * max(v_s, 0.0))
+    j_end = j_e
+    while j_end + 1 < path.shape[0] and path[j_end + 1, PATH_S] - s_e <= horizon:
+        j_end += 1
+    buffer_s = fp.buffer_s_m + fp.buffer_headway_s * max(v_s, 0.0)
+    push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
+                                             buffer_s, cf.shape, fp, cp)
+    v_des = route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)
+    accel = longitudinal(v_s, v_des, push, need, cf.dt_s, rp, cp)
+    half_width = path[j_e, PATH_WIDTH] / 2
+    s_ahead = s_e + max(speed, MIN_STEER_SPEED_MPS) * cp.tau_pursuit_s
+    steer = steering_command(d_e, 0.0, force_d, -half_width, half_width, speed, heading,
+                             path_heading_at(path, j_e, s_ahead), st.steering_rad, cf.dt_s,
+                             cf.vehicle_length_m, fp, rp, cp)
+    st.steering_rad = steer
+    st.path_index = j_e
+    st.conflict_m = nearest
+    st.t_s += cf.dt_s
+    return StepResult(0, accel, steer, 0)

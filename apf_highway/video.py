@@ -49,6 +49,7 @@ def draw_overlay(frame: np.ndarray, env, driver, label: str) -> np.ndarray:
         start = surface.pos2pix(*scene.position)
         force = decision.force_sd * FORCE_PX_PER_UNIT
         draw.line([start, (start[0] + force[0], start[1] + force[1])], fill=(0, 0, 0), width=2)
+        _draw_route(draw, surface, driver, scene.position)
     ego = core.vehicle
     accel = decision.accel_mps2 if decision is not None else ego.action.get("acceleration", 0.0)
     steer = decision.steering_rad if decision is not None else ego.action.get("steering", 0.0)
@@ -57,6 +58,31 @@ def draw_overlay(frame: np.ndarray, env, driver, label: str) -> np.ndarray:
     draw.rectangle([0, 0, image.width, 12], fill=(255, 255, 255))
     draw.text((3, 0), text, fill=(0, 0, 0))
     return np.asarray(image)
+
+
+ROUTE_AHEAD_M = 40.0
+"""Length of the route drawn ahead of the ego [m]."""
+
+
+def _draw_route(draw, surface, driver, position) -> None:
+    """On a route: its path ahead (grey) and, when a car's field covers it, how far the ego's
+    centre may go before the nearest conflict (a red bar across the path)."""
+    route = getattr(driver, "route", None)
+    if route is None:
+        return
+    table = route.table
+    s_ego, _ = route.coords(position)
+    ahead = table[(table[:, 3] >= s_ego) & (table[:, 3] <= s_ego + ROUTE_AHEAD_M)]
+    if len(ahead) >= 2:
+        draw.line([surface.pos2pix(x, y) for x, y in ahead[:, :2]], fill=(150, 150, 150),
+                  width=1)
+    conflict = driver.conflict_m
+    if np.isfinite(conflict):
+        k = min(int(np.searchsorted(table[:, 3], s_ego + conflict)), len(table) - 1)
+        x, y, h = table[k, :3]
+        half = table[k, 4] / 2
+        ends = [(x - side * half * np.sin(h), y + side * half * np.cos(h)) for side in (-1, 1)]
+        draw.line([surface.pos2pix(*p) for p in ends], fill=(220, 0, 0), width=3)
 
 
 VIDEO_SUFFIXES = (".mp4", ".gif")

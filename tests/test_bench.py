@@ -63,7 +63,8 @@ def _fake_metrics(seed: int) -> EpisodeMetrics:
                           max_lon_accel_mps2=1.0, max_abs_lat_accel_mps2=1.0,
                           max_abs_yaw_rate_radps=0.1, max_abs_yaw_accel_radps2=0.1,
                           max_abs_lon_jerk_mps3=2.0, max_abs_jerk_mps3=3.0,
-                          comfortable=seed % 2 == 0)
+                          comfortable=seed % 2 == 0, arrived=seed % 3 != 0,
+                          route_progress_m=200.0 + seed)
 
 
 def test_resume_skips_done_and_retries_failed(tmp_path, monkeypatch):

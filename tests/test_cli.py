@@ -17,6 +17,8 @@ def run(args, cwd=None):
 BAD_INPUTS = [
     (["episode", "--controller", "nope"], "unknown controller 'nope'; valid: circular"),
     (["episode", "--env", "nope-v0"], "unknown env 'nope-v0'; valid: highway-v0"),
+    (["episode", "--env", "parking-v0"], "unknown env 'parking-v0'; valid: highway-v0, "
+     "highway-fast-v0, merge-v0, roundabout-v0, racetrack-v0, intersection-v0"),
     (["episode", "--set", "field.kvv=1"], "did you mean field.kv?"),
     (["episode", "--set", "field.kv=-1"], "field.kv=-1.0 is out of range; allowed: >= 0"),
     (["episode", "--set", "field.b_m=abc"], "field.b_m='abc' is not a number"),

@@ -1,0 +1,195 @@
+"""Routes: the ego's way through highway-env's road network, sampled as a path table.
+
+A continuous-action ego has no route of its own in highway-env, so the controller plans one with
+the network's own functions (`shortest_path`, `next_lane_given_next_road`) to the destination the
+env gives its own ego: intersection-v0's `destination`, roundabout-v0's exit `nxs` (its
+`_make_vehicles` plans its MDP ego to it). The route's lanes are sampled every `PATH_STEP_M` into
+a table the compiled step reads (`step.PATH_X` ... `step.PATH_CURVATURE`): arc length `s` runs
+along the whole sequence of lanes, across segment boundaries, and `d` across it.
+
+No highway_env import: the network and lanes are duck-typed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from apf_highway.step import PATH_COLUMNS, path_coords
+
+PATH_STEP_M = 1.0
+"""Spacing of the path samples [m]."""
+RUN_OUT_M = 100.0
+"""The path goes on this far past the route's end (the network's next lanes, else straight on),
+so the controller always has a path ahead [m]."""
+RUN_OUT_MAX_TURN_RAD = math.pi / 4
+"""The run-out follows a next lane only if it starts within this of the last lane's end
+heading [rad] (intersection-v0's exit road leads back into the junction otherwise)."""
+ENV_DESTINATIONS = {"RoundaboutEnv": "nxs"}
+"""Destinations highway-env hard-codes for its own ego, by env class (others read the env's
+`destination` config key)."""
+
+
+@dataclass(frozen=True)
+class Route:
+    """A planned route: its lanes (highway-env lane indexes, in order), the sampled path table,
+    and the path's arc length [m] where the route's last lane starts (`exit_s_m`) and ends
+    (`end_s_m`)."""
+
+    lanes: tuple
+    table: np.ndarray
+    exit_s_m: float
+    end_s_m: float
+
+    def coords(self, position) -> tuple[float, float]:
+        """(s, d) [m] of a world position on the path (its nearest sample's frame)."""
+        _, s, d = path_coords(float(position[0]), float(position[1]), self.table, -1)
+        return s, d
+
+
+def destination(core) -> str | None:
+    """The node highway-env routes its own ego to in this env, or None (no destination: the
+    ego drives straight on)."""
+    name = next((ENV_DESTINATIONS[c.__name__] for c in type(core).__mro__
+                 if c.__name__ in ENV_DESTINATIONS), None)
+    return name or core.config.get("destination")
+
+
+def plan(core) -> Route | None:
+    """The ego's route from its current lane to `destination(core)`; None for envs without
+    one, or when the network has no way there."""
+    goal = destination(core)
+    if goal is None:
+        return None
+    network = core.road.network
+    ego = core.vehicle
+    start = network.get_closest_lane_index(ego.position, ego.heading)
+    try:
+        nodes = network.shortest_path(start[1], goal)
+    except (KeyError, ValueError):
+        return None
+    if not nodes or nodes[-1] != goal:
+        return None
+    lanes = [start]
+    for to in nodes[1:]:
+        lanes.append(_next_lane(network, lanes[-1], to))
+    return Route(*sample(network, lanes))
+
+
+def _next_lane(network, index, to) -> tuple:
+    """The lane of road (index's end, to) that continues lane `index` (highway-env's choice)."""
+    _from, _to, _id = index
+    lane = network.get_lane(index)
+    next_id, _ = network.next_lane_given_next_road(_from, _to, _id, to, None,
+                                                   lane.position(lane.length, 0.0))
+    return _to, to, next_id
+
+
+def sample(network, lanes: list) -> tuple[tuple, np.ndarray, float, float]:
+    """Sample `lanes` (and `RUN_OUT_M` beyond) into a path table: (lanes, table, exit_s_m,
+    end_s_m). Where a lane does not begin where the previous one ends (roundabout-v0's entries
+    and exits join the ring a few metres off its lane ends), the path leaves the previous lane
+    at its end and joins the next `BRIDGE_M` after the point nearest that end, on a cubic
+    Hermite curve (position and heading continuous). It stays on the previous lane to its end
+    because highway-env counts a car off the road once it is a lane's half-width off the lane
+    it is nearest."""
+    run_out = list(lanes)
+    while len(run_out) < 50:  # the network's next lanes past the route's end, while they exist
+        last = run_out[-1]
+        if sum(network.get_lane(i).length for i in run_out[len(lanes):]) >= RUN_OUT_M or (
+                last[1] not in network.graph):
+            break
+        end = network.get_lane(last)
+        nxt = network.next_lane(last, position=end.position(end.length, 0.0))
+        turn = math.remainder(network.get_lane(nxt).heading_at(0.0) - end.heading_at(end.length),
+                              math.tau)
+        if nxt == last or abs(turn) > RUN_OUT_MAX_TURN_RAD:  # not a continuation (a U-turn)
+            break
+        run_out.append(nxt)
+    objects = [network.get_lane(i) for i in run_out]
+    starts = [0.0] * len(objects)
+    ends = [lane.length for lane in objects]
+    bridges: dict[int, tuple] = {}
+    for k in range(1, len(objects)):
+        prev, lane = objects[k - 1], objects[k]
+        p_end = np.asarray(prev.position(prev.length, 0.0))
+        s_join = min(max(float(lane.local_coordinates(p_end)[0]), 0.0), lane.length)
+        if np.linalg.norm(np.asarray(lane.position(s_join, 0.0)) - p_end) <= JOIN_TOLERANCE_M:
+            starts[k] = s_join
+            continue
+        starts[k] = min(s_join + BRIDGE_M, lane.length)
+        bridges[k] = (prev, ends[k - 1], lane, starts[k])
+    points: list[tuple[float, float, float, float, float]] = []  # x, y, heading, width, limit
+    marks = []  # path index where each lane's own samples begin
+    firsts = []  # path index where each lane begins (its bridge, if any, included)
+    for k, lane in enumerate(objects):
+        firsts.append(len(points))
+        if k in bridges:
+            points.extend(_bridge(*bridges[k]))
+        marks.append(len(points))
+        n = max(int(math.ceil((ends[k] - starts[k]) / PATH_STEP_M)), 1)
+        for s in np.linspace(starts[k], ends[k], n, endpoint=False):
+            x, y = lane.position(s, 0.0)
+            points.append((x, y, lane.heading_at(s), lane.width_at(s),
+                           lane.speed_limit or math.inf))
+    firsts.append(len(points))
+    last = objects[-1]
+    x, y = last.position(last.length, 0.0)
+    h = last.heading_at(last.length)
+    for s in np.arange(0.0, RUN_OUT_M + PATH_STEP_M, PATH_STEP_M):  # straight on past the end
+        points.append((x + s * math.cos(h), y + s * math.sin(h), h, last.width_at(last.length),
+                       last.speed_limit or math.inf))
+    pts = np.array(points, dtype=np.float64)
+    s_path = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts[:, :2], axis=0).T))])
+    lane_start = np.empty(len(points))
+    for first, stop in zip(firsts, [*firsts[1:], len(points)], strict=True):
+        lane_start[first:stop] = s_path[first] if first < len(points) else 0.0
+    table = np.column_stack([pts[:, 0], pts[:, 1], pts[:, 2], s_path, pts[:, 3], pts[:, 4],
+                             curvature(pts[:, 2], s_path), lane_start])
+    assert table.shape[1] == PATH_COLUMNS
+    exit_index = marks[len(lanes) - 1]
+    end_index = marks[len(lanes)] if len(lanes) < len(marks) else len(points) - int(
+        RUN_OUT_M / PATH_STEP_M) - 1
+    return tuple(lanes), table, float(s_path[exit_index]), float(s_path[end_index])
+
+
+JOIN_TOLERANCE_M = 0.5
+"""Lanes whose ends are this close join without a bridge [m]."""
+BRIDGE_M = 8.0
+"""A bridge between lanes that do not join ends this far into the next lane [m]."""
+
+
+def _bridge(prev, s0: float, lane, s1: float) -> list[tuple]:
+    """Samples of a cubic Hermite curve from `prev` at s0 to `lane` at s1 (both centre lines),
+    tangents along the lanes scaled by the chord (excluding the end point, the next lane's first
+    sample)."""
+    p0, p1 = np.asarray(prev.position(s0, 0.0)), np.asarray(lane.position(s1, 0.0))
+    h0, h1 = prev.heading_at(s0), lane.heading_at(s1)
+    chord = float(np.linalg.norm(p1 - p0))
+    t0 = chord * np.array([math.cos(h0), math.sin(h0)])
+    t1 = chord * np.array([math.cos(h1), math.sin(h1)])
+    out = []
+    n = max(int(math.ceil(chord / PATH_STEP_M)), 1)
+    for u in np.linspace(0.0, 1.0, n, endpoint=False):
+        h00, h10, h01, h11 = (2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2,
+                              u**3 - u**2)
+        d00, d10, d01, d11 = 6 * u**2 - 6 * u, 3 * u**2 - 4 * u + 1, -6 * u**2 + 6 * u, (
+            3 * u**2 - 2 * u)
+        x, y = h00 * p0 + h10 * t0 + h01 * p1 + h11 * t1
+        dx, dy = d00 * p0 + d10 * t0 + d01 * p1 + d11 * t1
+        out.append((x, y, math.atan2(dy, dx), min(prev.width_at(s0), lane.width_at(s1)),
+                    min(prev.speed_limit or math.inf, lane.speed_limit or math.inf)))
+    return out
+
+
+def curvature(heading: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """|d heading / ds| at each sample by central differences [1/m] (one-sided at the ends)."""
+    dh = np.angle(np.exp(1j * np.diff(heading)))
+    ds = np.maximum(np.diff(s), 1e-9)
+    per_step = np.abs(dh) / ds
+    out = np.empty_like(heading)
+    out[0], out[-1] = per_step[0], per_step[-1]
+    out[1:-1] = (per_step[:-1] + per_step[1:]) / 2
+    return out

@@ -1,0 +1,95 @@
+"""Crossing traffic on staged scenes: the ego on its route yields to a car whose field covers its
+path ahead, holds short of the ring or the junction, and goes through when the way is clear."""
+
+import pytest
+
+from apf_highway.controller import APFController
+from apf_highway.fields import SHAPES
+from apf_highway.highway import staged_route_scene
+
+pytestmark = pytest.mark.episode
+
+ROUNDABOUT_EGO = (("ser", "ses", 0), 125.0, 8.0)  # highway-env's own start, 21 m before the ring
+JUNCTION_EGO = (("o0", "ir0", 0), 80.0, 8.0)  # 20 m before the junction, northbound
+
+
+def drive(env_id, ego, cars, shape, env_config, seconds=10.0):
+    """Run a staged scene: (crashed, the ego's lowest speed [m/s], its route progress [m])."""
+    env, obs = staged_route_scene(env_id, ego, cars, env_config)
+    driver = APFController(shape)
+    driver.reset(env)
+    core = env.unwrapped
+    start, _ = driver.route.coords(core.vehicle.position)
+    lowest, crashed = core.vehicle.speed, False
+    while core.time < seconds:
+        obs, _, terminated, truncated, _ = env.step(driver.act(obs))
+        lowest, crashed = min(lowest, core.vehicle.speed), crashed or core.vehicle.crashed
+        if terminated or truncated:
+            break
+    end, _ = driver.route.coords(core.vehicle.position)
+    return crashed, lowest, end - start
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_clear_roundabout_entry_is_taken_without_stopping(shape):
+    crashed, lowest, progress = drive("roundabout-v0", ROUNDABOUT_EGO, [], shape,
+                                      {"duration": 20}, seconds=8.0)
+    assert not crashed and lowest > 6.0 and progress > 55.0  # into the ring's third quarter
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+@pytest.mark.parametrize("car", [(5.0, 14.0), (10.0, 10.0)], ids=["14mps", "10mps"])
+def test_ego_yields_to_a_car_circulating_towards_its_entry(shape, car):
+    """A car on the ring's outer lane (its position on ('we', 'sx', 1) [m], speed [m/s]) that
+    reaches the entry when the ego would: the ego slows to let it by and does not collide."""
+    s, speed = car
+    crashed, lowest, _ = drive("roundabout-v0", ROUNDABOUT_EGO,
+                               [(("we", "sx", 1), s, speed, "exr")], shape, {"duration": 20},
+                               seconds=8.0)
+    assert not crashed and lowest < 4.0
+
+
+@pytest.mark.parametrize("shape", [
+    "focal-obstacle", "centred-ellipse",
+    pytest.param("focal-relative", marks=pytest.mark.xfail(strict=True, reason="known limit")),
+    pytest.param("circular", marks=pytest.mark.xfail(strict=True, reason="known limit"))])
+def test_car_whose_ring_path_curves_into_the_entry(shape):
+    """Known limit (README): a car entering the ring's quarter before the entry at 12 m/s
+    arrives with the ego, but its velocity, extrapolated in a straight line, points past the
+    entry until it is 10 m away: the focal-relative field and the circle see the conflict too
+    late and the ego is hit; the fields along the car's own velocity reach the entry in time."""
+    crashed, _, _ = drive("roundabout-v0", ROUNDABOUT_EGO,
+                          [(("we", "sx", 1), 0.0, 12.0, "exr")], shape, {"duration": 20},
+                          seconds=6.0)
+    assert not crashed
+
+
+@pytest.mark.parametrize("destination", ["o1", "o2"], ids=["left-turn", "straight"])
+def test_clear_junction_is_crossed_without_stopping(destination):
+    for shape in SHAPES:
+        crashed, lowest, progress = drive("intersection-v0", JUNCTION_EGO, [], shape,
+                                          {"destination": destination, "duration": 20})
+        assert not crashed and lowest > 7.0 and progress > 60.0, shape
+
+
+@pytest.mark.parametrize("destination", ["o1", "o2"], ids=["left-turn", "straight"])
+@pytest.mark.parametrize("s", [70.0, 75.0, 80.0])
+def test_ego_yields_to_a_car_crossing_from_the_right(destination, s):
+    """A car on the priority road from the right (('o3', 'ir3', 0) at s [m], 10 m/s, going
+    straight on) that reaches the junction with the ego: focal-relative holds short, lets it
+    by and does not collide."""
+    crashed, lowest, progress = drive("intersection-v0", JUNCTION_EGO,
+                                      [(("o3", "ir3", 0), s, 10.0, "o1")], "focal-relative",
+                                      {"destination": destination, "duration": 20})
+    assert not crashed and lowest < 3.0 and progress > 30.0  # and then goes on
+
+
+@pytest.mark.parametrize("s", [70.0, 75.0, 80.0])
+def test_oncoming_car_turning_left_across_the_ego_does_not_hit_it(s):
+    """An oncoming car turning left across the ego's straight path (('o2', 'ir2', 0) at s [m],
+    9 m/s, to o3): no collision (highway-env's car, on a road of the same priority, yields to
+    the ego when the ego is nearer the junction, so the ego need not stop)."""
+    crashed, _, progress = drive("intersection-v0", JUNCTION_EGO,
+                                 [(("o2", "ir2", 0), s, 9.0, "o3")], "focal-relative",
+                                 {"destination": "o2", "duration": 20})
+    assert not crashed and progress > 60.0
