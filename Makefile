@@ -30,12 +30,14 @@ test-fast: $(BIN)/apf-highway
 test-all: $(BIN)/apf-highway
 	$(BIN)/python -m pytest -q -m ''
 
-# The README's full benchmark (about 80 min on 2 cores for 1000 episodes; resumable).
+# The README's full benchmarks (resumable; times in docs/results.md).
 bench: $(BIN)/apf-highway
 	$(BIN)/apf-highway bench experiments/highway.toml --out $(OUT)/highway
 	$(BIN)/apf-highway bench experiments/kv_sweep.toml --out $(OUT)/kv_sweep
 	$(BIN)/apf-highway bench experiments/other_envs.toml --out $(OUT)/other_envs
 	$(BIN)/apf-highway bench experiments/racetrack.toml --out $(OUT)/racetrack
+	$(BIN)/apf-highway bench experiments/crossing.toml --out $(OUT)/crossing
+	$(BIN)/apf-highway bench experiments/crossing_long.toml --out $(OUT)/crossing_long
 
 lint: $(BIN)/apf-highway
 	$(BIN)/ruff check apf_highway tests experiments

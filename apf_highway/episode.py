@@ -81,3 +81,27 @@ def drive(env, driver, obs, on_frame: Callable | None = None) -> EpisodeMetrics:
             on_frame(env, driver)
         done = terminated or truncated
     return recorder.result()
+
+
+def drive_staged(env_id: str, ego: tuple, cars: list, shape: str, env_config: dict | None = None,
+                 seconds: float = 10.0, params: Params | None = None) -> tuple[bool, float, float]:
+    """Drive a staged route scene (`highway.staged_route_scene`) with one APF shape for up to
+    `seconds` [s]: (crashed, the ego's lowest speed [m/s], its progress along the route [m])."""
+    from apf_highway.highway import staged_route_scene
+
+    env, obs = staged_route_scene(env_id, ego, cars, env_config)
+    try:
+        driver = APFController(shape, params)
+        driver.reset(env)
+        core = env.unwrapped
+        start, _ = driver.route.coords(core.vehicle.position)
+        lowest, crashed = core.vehicle.speed, False
+        while core.time < seconds:
+            obs, _, terminated, truncated, _ = env.step(driver.act(obs))
+            lowest, crashed = min(lowest, core.vehicle.speed), crashed or core.vehicle.crashed
+            if terminated or truncated:
+                break
+        end, _ = driver.route.coords(core.vehicle.position)
+        return crashed, float(lowest), float(end - start)
+    finally:
+        env.close()

@@ -3,9 +3,8 @@ path ahead, holds short of the ring or the junction, and goes through when the w
 
 import pytest
 
-from apf_highway.controller import APFController
+from apf_highway.episode import drive_staged
 from apf_highway.fields import SHAPES
-from apf_highway.highway import staged_route_scene
 
 pytestmark = pytest.mark.episode
 
@@ -14,20 +13,7 @@ JUNCTION_EGO = (("o0", "ir0", 0), 80.0, 8.0)  # 20 m before the junction, northb
 
 
 def drive(env_id, ego, cars, shape, env_config, seconds=10.0):
-    """Run a staged scene: (crashed, the ego's lowest speed [m/s], its route progress [m])."""
-    env, obs = staged_route_scene(env_id, ego, cars, env_config)
-    driver = APFController(shape)
-    driver.reset(env)
-    core = env.unwrapped
-    start, _ = driver.route.coords(core.vehicle.position)
-    lowest, crashed = core.vehicle.speed, False
-    while core.time < seconds:
-        obs, _, terminated, truncated, _ = env.step(driver.act(obs))
-        lowest, crashed = min(lowest, core.vehicle.speed), crashed or core.vehicle.crashed
-        if terminated or truncated:
-            break
-    end, _ = driver.route.coords(core.vehicle.position)
-    return crashed, lowest, end - start
+    return drive_staged(env_id, ego, cars, shape, env_config, seconds)
 
 
 @pytest.mark.parametrize("shape", SHAPES)

@@ -6,7 +6,7 @@ import pytest
 
 from apf_highway.controller import APFController
 from apf_highway.episode import EpisodeSpec
-from apf_highway.highway import staged_scene
+from apf_highway.highway import staged_route_scene, staged_scene
 from apf_highway.video import draw_overlay, record_episode
 
 
@@ -42,6 +42,28 @@ def test_overlay_draws_the_field_of_a_nearby_car(tmp_path):
     # in a band behind the car, on the car's lane, below the text panel.
     band = changed[max(y - 12, 13):y + 12, max(x - 80, 0):x]
     assert band.sum() > 20
+    env.close()
+
+
+@pytest.mark.episode
+def test_overlay_marks_where_the_ego_must_stop_for_a_conflict():
+    """On a route, the overlay draws the path ahead and, while a car's field covers it, a red
+    bar across the path where the ego's centre must stop."""
+    env, obs = staged_route_scene("roundabout-v0", (("ser", "ses", 0), 125.0, 8.0),
+                                  [(("we", "sx", 1), 10.0, 10.0, "exr")], {"duration": 20},
+                                  render=True)
+    ctrl = APFController("focal-relative")
+    ctrl.reset(env)
+    while not np.isfinite(ctrl.conflict_m):
+        obs, *_ = env.step(ctrl.act(obs))
+    frame = env.render()
+    drawn = draw_overlay(frame, env, ctrl, "focal-relative")
+    red = (drawn[..., 0] > 200) & (drawn[..., 1] < 30) & (drawn[..., 2] < 30)
+    assert red.sum() > 5  # the bar
+    table, s_ego = ctrl.route.table, ctrl.route.coords(env.unwrapped.vehicle.position)[0]
+    k = int(np.searchsorted(table[:, 3], s_ego + ctrl.conflict_m))
+    x, y = env.unwrapped.viewer.sim_surface.pos2pix(*table[k, :2])
+    assert red[max(y - 6, 0):y + 7, max(x - 6, 0):x + 7].any()
     env.close()
 
 

@@ -1,0 +1,77 @@
+"""Why route episodes did not arrive: reruns each episode of a bench folder that neither arrived
+nor crashed and reports, at its end, the ego's speed and whether a crashed car stands on the
+ego's path ahead (within `AHEAD_M` along it and a lane width across, where a crashed car, often
+turned, overlaps the ego's corridor): the route blocked by other cars' collision, which the ego,
+keeping its lane, waits behind.
+
+    python experiments/crossing_blocked.py BENCH_DIR [--controller NAME] [--env ENV]
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from apf_highway.compare import load_rows
+from apf_highway.episode import EpisodeSpec, make_driver
+from apf_highway.errors import UsageError
+from apf_highway.highway import make_env
+from apf_highway.params import Params
+
+AHEAD_M = 40.0
+
+
+def blocked_at_end(spec: EpisodeSpec) -> tuple[bool, float]:
+    """(a crashed car on the path ahead at the episode's end, the ego's final speed [m/s])."""
+    env = make_env(spec.env, density=spec.density, env_config=spec.env_config)
+    obs, _ = env.reset(seed=spec.seed)
+    driver = make_driver(spec.controller, spec.params)
+    driver.reset(env)
+    core = env.unwrapped
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(driver.act(obs))
+        done = terminated or truncated
+    route = driver.route
+    s_ego, _ = route.coords(core.vehicle.position)
+    lane_width = route.table[0, 4]
+    blocked = False
+    for car in core.road.vehicles:
+        if car is core.vehicle or not car.crashed:
+            continue
+        s, d = route.coords(car.position)
+        blocked |= 0.0 < s - s_ego <= AHEAD_M and abs(d) <= lane_width
+    env.close()
+    return blocked, float(core.vehicle.speed)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("bench", type=Path)
+    parser.add_argument("--controller", default="focal-relative")
+    parser.add_argument("--env", default="roundabout-v0")
+    args = parser.parse_args()
+    try:
+        rows = load_rows(args.bench)
+    except UsageError as exc:
+        print(f"crossing_blocked: {exc}", file=sys.stderr)
+        return 2
+    stuck = [r for r in rows if r["controller"] == args.controller and r["env"] == args.env
+             and not float(r["arrived"]) and not float(r["crashed"])]
+    n_blocked = 0
+    for r in sorted(stuck, key=lambda r: int(r["seed"])):
+        env_config = {k[4:]: v for k, v in json.loads(r["params"]).items()
+                      if k.startswith("env.")}
+        spec = EpisodeSpec(args.env, args.controller, int(r["seed"]), None, Params(),
+                           env_config)
+        blocked, speed = blocked_at_end(spec)
+        n_blocked += blocked
+        print(f"seed {r['seed']}: route progress {float(r['route_progress_m']):.1f} m, final "
+              f"speed {max(speed, 0.0):.1f} m/s, crashed car on the path ahead: {blocked}")
+    print(f"{len(stuck)} episodes neither arrived nor crashed; in {n_blocked} a crashed car "
+          f"stands on the path within {AHEAD_M:g} m ahead of the ego at the end")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
