@@ -32,6 +32,7 @@ import bisect
 import math
 
 import numpy as np
+from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import Road
 from highway_env.vehicle.objects import Landmark
 
@@ -119,8 +120,19 @@ class FastRoad(Road):
                 vehicle.handle_collisions(other, dt)
 
 
+class FastRegulatedRoad(RegulatedRoad, FastRoad):
+    """intersection-v0's `RegulatedRoad` (right of way by lane priority, yielding) on the fast
+    road: its `step` enforces the road rules, then `FastRoad.step` moves the vehicles."""
+
+
+FAST_CLASSES = {Road: FastRoad, RegulatedRoad: FastRegulatedRoad}
+"""highway-env road classes -> their fast form."""
+
+
 def accelerate(road: Road) -> Road:
-    """The same road as a `FastRoad` (its class swapped; its state untouched)."""
-    if type(road) is Road:
-        road.__class__ = FastRoad
+    """The same road as a `FastRoad` (its class swapped; its state untouched); a road of any
+    other class is left as it is."""
+    fast = FAST_CLASSES.get(type(road))
+    if fast is not None:
+        road.__class__ = fast
     return road

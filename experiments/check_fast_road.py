@@ -29,7 +29,7 @@ def trace(env_id: str, seed: int, controller: str, stock: bool, density: float |
     env = make_env(env_id, density=density, stock_sim=stock, duration_s=duration_s)
     obs, _ = env.reset(seed=seed)
     core = env.unwrapped
-    assert (type(core.road).__name__ == "FastRoad") is (not stock), type(core.road)
+    assert type(core.road).__name__.startswith("Fast") is (not stock), type(core.road)
     driver = make_driver(controller, Params())
     driver.reset(env)
     recorder = MetricsRecorder(1.0 / core.config["policy_frequency"])

@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
+from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 
 from apf_highway.bench import Experiment
-from apf_highway.fast_road import FastRoad
+from apf_highway.fast_road import FastRegulatedRoad, FastRoad
 from apf_highway.highway import make_env
 
 
@@ -44,6 +45,10 @@ def test_make_env_uses_the_fast_road_unless_asked_for_the_stock_one():
     env = make_env("highway-fast-v0", stock_sim=True)
     env.reset(seed=0)
     assert type(env.unwrapped.road) is Road
+    env = make_env("intersection-v0")  # a RegulatedRoad keeps its road rules on the fast road
+    env.reset(seed=0)
+    assert type(env.unwrapped.road) is FastRegulatedRoad
+    assert isinstance(env.unwrapped.road, RegulatedRoad)
     keys = [k for k, _ in Experiment(seeds=(0,), controllers=("idm-mobil",),
                                      stock_sim=True).specs()]
     assert keys[0][3] == '{"sim.stock":true}'  # recorded in the row
@@ -51,7 +56,7 @@ def test_make_env_uses_the_fast_road_unless_asked_for_the_stock_one():
 
 @pytest.mark.episode
 @pytest.mark.parametrize("env_id, seed", [("highway-fast-v0", 2020), ("merge-v0", 2021),
-                                          ("roundabout-v0", 2022)])
+                                          ("roundabout-v0", 2022), ("intersection-v0", 2023)])
 def test_every_vehicle_state_is_identical_to_the_stock_road(env_id, seed):
     compared, differing, same_metrics = _check_module().compare(env_id, seed, "focal-relative",
                                                                 duration_s=10)
