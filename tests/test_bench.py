@@ -1,6 +1,7 @@
 """Bench: seeds, grid expansion, intervals, store resume, failed episodes, exports."""
 
 import csv
+from pathlib import Path
 
 import pytest
 
@@ -181,3 +182,13 @@ def test_paired_comparisons_are_written_against_the_chosen_baseline(tmp_path, mo
     assert "Paired comparisons against idm-mobil" in (tmp_path / "idm" / "summary.md").read_text()
     with pytest.raises(UsageError, match="not among the controllers"):
         bench.run_bench(exp, tmp_path / "x", workers=1, quiet=True, baseline="circular")
+
+
+@pytest.mark.parametrize("path", sorted(Path(__file__).parent.parent.glob("experiments/*.toml")),
+                         ids=lambda p: p.name)
+def test_every_shipped_experiment_file_is_valid(path):
+    """The experiment files the README and Makefile run load, name known envs and controllers,
+    and build every episode (env config and parameters checked) without running one."""
+    exp, _ = load_experiment(str(path), {})
+    specs = list(exp.specs())
+    assert specs and all(spec.env in exp.envs for _, spec in specs)
