@@ -232,6 +232,24 @@ def _density(value) -> float:
     return d
 
 
+def spec_from_row(row: dict) -> EpisodeSpec:
+    """The episode a stored row (a results.sqlite or episodes.csv row) ran: its controller, env,
+    seed, density (none for an env without `vehicles_density`), parameter overrides, env config
+    keys (`env.KEY`) and road (`sim.stock`). Episodes are deterministic, so rerunning it
+    reproduces the row."""
+    from apf_highway.highway import default_config
+
+    values = json.loads(row["params"] or "{}")
+    stock = bool(values.pop(STOCK_SIM_KEY, False))
+    env_config = {k[len(ENV_KEY_PREFIX):]: v for k, v in values.items()
+                  if k.startswith(ENV_KEY_PREFIX)}
+    overrides = {k: v for k, v in values.items() if not k.startswith(ENV_KEY_PREFIX)}
+    env = row["env"]
+    density = float(row["density"]) if "vehicles_density" in default_config(env) else None
+    return EpisodeSpec(env, row["controller"], int(row["seed"]), density,
+                       Params().with_overrides(overrides), env_config, stock)
+
+
 def _check_names(exp: Experiment) -> None:
     from apf_highway.highway import ENVS
 

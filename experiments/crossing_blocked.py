@@ -4,26 +4,26 @@ ego's path ahead (within `AHEAD_M` along it and a lane width across, where a cra
 turned, overlaps the ego's corridor): the route blocked by other cars' collision, which the ego,
 keeping its lane, waits behind.
 
-    python experiments/crossing_blocked.py BENCH_DIR [--controller NAME] [--env ENV]
+    python experiments/crossing_blocked.py BENCH_DIR|EPISODES.csv [--controller NAME] [--env ENV]
 """
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
+from apf_highway.bench import spec_from_row
 from apf_highway.compare import load_rows
 from apf_highway.episode import EpisodeSpec, make_driver
 from apf_highway.errors import UsageError
 from apf_highway.highway import make_env
-from apf_highway.params import Params
 
 AHEAD_M = 40.0
 
 
 def blocked_at_end(spec: EpisodeSpec) -> tuple[bool, float]:
     """(a crashed car on the path ahead at the episode's end, the ego's final speed [m/s])."""
-    env = make_env(spec.env, density=spec.density, env_config=spec.env_config)
+    env = make_env(spec.env, density=spec.density, env_config=spec.env_config,
+                   stock_sim=spec.stock_sim)
     obs, _ = env.reset(seed=spec.seed)
     driver = make_driver(spec.controller, spec.params)
     driver.reset(env)
@@ -47,7 +47,7 @@ def blocked_at_end(spec: EpisodeSpec) -> tuple[bool, float]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("bench", type=Path)
+    parser.add_argument("bench", type=Path, help="a bench folder or its episodes.csv")
     parser.add_argument("--controller", default="focal-relative")
     parser.add_argument("--env", default="roundabout-v0")
     args = parser.parse_args()
@@ -60,10 +60,7 @@ def main() -> int:
              and not float(r["arrived"]) and not float(r["crashed"])]
     n_blocked = 0
     for r in sorted(stuck, key=lambda r: int(r["seed"])):
-        env_config = {k[4:]: v for k, v in json.loads(r["params"]).items()
-                      if k.startswith("env.")}
-        spec = EpisodeSpec(args.env, args.controller, int(r["seed"]), None, Params(),
-                           env_config)
+        spec = spec_from_row(r)
         blocked, speed = blocked_at_end(spec)
         n_blocked += blocked
         print(f"seed {r['seed']}: route progress {float(r['route_progress_m']):.1f} m, final "

@@ -192,3 +192,15 @@ def test_every_shipped_experiment_file_is_valid(path):
     exp, _ = load_experiment(str(path), {})
     specs = list(exp.specs())
     assert specs and all(spec.env in exp.envs for _, spec in specs)
+
+
+def test_a_stored_row_names_the_episode_it_ran():
+    """`spec_from_row` is the inverse of the store key: overrides, env config keys, the stock
+    road and (for envs with one) the density come back as the experiment built them."""
+    for env, density in (("highway-v0", 2.0), ("roundabout-v0", None)):
+        exp = Experiment(envs=(env,), controllers=("focal-relative",), seeds=(5,),
+                         densities=(density,), fixed={"field.kv": 0.2},
+                         env_config={"duration": 12}, stock_sim=True)
+        for key, spec in exp.specs():
+            row = dict(zip(("controller", "env", "density", "params", "seed"), key, strict=True))
+            assert bench.spec_from_row(row) == spec
