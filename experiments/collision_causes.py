@@ -1,0 +1,118 @@
+"""What happened before each collision of a bench: reruns every crashed episode of a bench
+folder (or its episodes.csv) and classifies the seconds before the crash, from the simulator's
+ground truth, in this order:
+
+- `hit from behind`: the other car's centre is behind the ego's along the ego's heading;
+- `ego lane change`: the ego's lane (highway-env's nearest lane) changed in the last `WINDOW_S`;
+- `cut-in`: the other car's lane changed in that window and it ends in the ego's lane;
+- `leader braking`: the other car was ahead in the ego's lane and slowed by more than
+  `BRAKING_DROP_MPS` in the window;
+- `other`.
+
+Prints one line per crash (seed, time, cause, at fault, speeds) and the count per controller.
+
+    python experiments/collision_causes.py BENCH_DIR|EPISODES.csv [--controllers a,b]
+"""
+
+import argparse
+import sys
+from collections import Counter, deque
+from pathlib import Path
+
+import numpy as np
+
+from apf_highway.bench import spec_from_row
+from apf_highway.compare import load_rows
+from apf_highway.episode import make_driver
+from apf_highway.errors import UsageError
+from apf_highway.highway import make_env
+
+WINDOW_S = 3.0
+BRAKING_DROP_MPS = 2.0
+
+
+def crash_story(spec) -> dict | None:
+    """Rerun one episode; at its first crash step, the cause (see the module docstring)."""
+    env = make_env(spec.env, density=spec.density, env_config=spec.env_config,
+                   stock_sim=spec.stock_sim)
+    try:
+        obs, _ = env.reset(seed=spec.seed)
+        return drive_to_crash(env, obs, make_driver(spec.controller, spec.params))
+    finally:
+        env.close()
+
+
+def drive_to_crash(env, obs, driver) -> dict | None:
+    """Drive a reset env; at the ego's first crash, what happened in the last `WINDOW_S`
+    (`_classify`); None when the episode ends without one."""
+    driver.reset(env)
+    core = env.unwrapped
+    history: deque = deque(maxlen=int(WINDOW_S * core.config["policy_frequency"]) + 1)
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(driver.act(obs))
+        done = terminated or truncated
+        history.append({id(v): (tuple(v.lane_index), float(v.speed))
+                        for v in core.road.vehicles})
+        if core.vehicle.crashed:
+            return _classify(core, core.vehicle, history)
+    return None
+
+
+def _classify(core, ego, history) -> dict:
+    hit = [v for v in core.road.vehicles if v is not ego and getattr(v, "crashed", False)]
+    story = {"t_s": float(core.time), "ego_speed_mps": float(ego.speed), "cause": "other",
+             "other_speed_mps": float("nan")}
+    if not hit:
+        return story
+    other = min(hit, key=lambda v: np.linalg.norm(v.position - ego.position))
+    story["other_speed_mps"] = float(other.speed)
+    heading = np.array([np.cos(ego.heading), np.sin(ego.heading)])
+    ahead = float(np.dot(other.position - ego.position, heading))
+    first = history[0]
+    ego_lanes = {h[id(ego)][0] for h in history if id(ego) in h}
+    other_lanes = [h[id(other)][0] for h in history if id(other) in h]
+    if ahead < 0:
+        story["cause"] = "hit from behind"
+    elif len({lane[2] for lane in ego_lanes}) > 1:
+        story["cause"] = "ego lane change"
+    elif len({lane[2] for lane in other_lanes}) > 1 and other_lanes[-1] == tuple(ego.lane_index):
+        story["cause"] = "cut-in"
+    elif id(other) in first and first[id(other)][1] - other.speed > BRAKING_DROP_MPS:
+        story["cause"] = "leader braking"
+    return story
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("bench", type=Path, help="a bench folder or its episodes.csv")
+    parser.add_argument("--controllers", help="only these (comma-separated)")
+    args = parser.parse_args()
+    try:
+        rows = load_rows(args.bench)
+    except UsageError as exc:
+        print(f"collision_causes: {exc}", file=sys.stderr)
+        return 2
+    wanted = set(args.controllers.split(",")) if args.controllers else None
+    crashed = sorted((r for r in rows if float(r["crashed"]) and (
+        wanted is None or r["controller"] in wanted)),
+        key=lambda r: (r["controller"], r["env"], float(r["density"]), int(r["seed"])))
+    counts: Counter = Counter()
+    for r in crashed:
+        story = crash_story(spec_from_row(r))
+        if story is None:  # the rerun did not crash: the row is not reproduced
+            print(f"{r['controller']} seed {r['seed']}: the rerun did not crash", file=sys.stderr)
+            return 1
+        fault = "at fault" if float(r["crashed_at_fault"]) else "not at fault"
+        counts[(r["controller"], story["cause"], fault)] += 1
+        print(f"{r['controller']} {r['env']} d={float(r['density']):g} seed {r['seed']}: "
+              f"t={story['t_s']:.1f} s, {story['cause']}, {fault}, ego "
+              f"{story['ego_speed_mps']:.1f} m/s, other {story['other_speed_mps']:.1f} m/s")
+    print(f"{len(crashed)} collisions")
+    for (controller, cause, fault), n in sorted(counts.items()):
+        print(f"  {controller}: {cause}, {fault}: {n}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

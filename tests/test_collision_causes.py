@@ -1,0 +1,38 @@
+"""experiments/collision_causes.py classifies staged collisions as what they are."""
+
+import numpy as np
+import pytest
+from experiment_scripts import load
+
+from apf_highway.highway import staged_scene
+
+pytestmark = pytest.mark.episode
+
+
+class _Hold:
+    """A driver that keeps its action: full braking (`brake`) or nothing (speed and lane
+    kept, whatever is ahead)."""
+
+    def __init__(self, brake: bool) -> None:
+        self.brake = brake
+
+    def reset(self, env) -> None:
+        self.action = np.zeros(env.action_space.shape, dtype=np.float32)
+        self.action[0] = -1.0 if self.brake else 0.0
+
+    def act(self, obs) -> np.ndarray:
+        return self.action
+
+
+def test_a_car_running_into_the_stopped_ego_is_hit_from_behind():
+    env, obs = staged_scene("highway-v0", (1, 100.0, 0.0), [(1, 60.0, 25.0)], duration_s=6)
+    env.unwrapped.road.vehicles[-1].COMFORT_ACC_MIN = -0.01  # an IDM car that barely brakes
+    story = load("collision_causes").drive_to_crash(env, obs, _Hold(brake=True))
+    assert story is not None and story["cause"] == "hit from behind"
+
+
+def test_the_ego_driving_into_a_car_braking_ahead_is_leader_braking():
+    env, obs = staged_scene("highway-v0", (1, 100.0, 25.0), [(1, 112.0, 25.0)], duration_s=6)
+    env.unwrapped.road.vehicles[-1].target_speed = 0.0  # the leader brakes from the start
+    story = load("collision_causes").drive_to_crash(env, obs, _Hold(brake=False))
+    assert story is not None and story["cause"] == "leader braking"
