@@ -4,7 +4,7 @@ A continuous-action ego has no route of its own in highway-env, so the controlle
 the network's own functions (`shortest_path`, `next_lane_given_next_road`) to the destination the
 env gives its own ego: intersection-v0's `destination`, roundabout-v0's exit `nxs` (its
 `_make_vehicles` plans its MDP ego to it). The route's lanes are sampled every `PATH_STEP_M` into
-a table the compiled step reads (`step.PATH_X` ... `step.PATH_CURVATURE`): arc length `s` runs
+a table the compiled step reads (`step.PATH_X` ... `step.PATH_LANE_START`): arc length `s` runs
 along the whole sequence of lanes, across segment boundaries, and `d` across it.
 
 No highway_env import: the network and lanes are duck-typed.
