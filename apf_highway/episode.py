@@ -86,22 +86,20 @@ def drive(env, driver, obs, on_frame: Callable | None = None) -> EpisodeMetrics:
 def drive_staged(env_id: str, ego: tuple, cars: list, shape: str, env_config: dict | None = None,
                  seconds: float = 10.0, params: Params | None = None) -> tuple[bool, float, float]:
     """Drive a staged route scene (`highway.staged_route_scene`) with one APF shape for up to
-    `seconds` [s]: (crashed, the ego's lowest speed [m/s], its progress along the route [m])."""
+    `seconds` [s] (the episode's duration): (crashed, the ego's lowest speed [m/s], its progress
+    along the route [m])."""
     from apf_highway.highway import staged_route_scene
 
-    env, obs = staged_route_scene(env_id, ego, cars, env_config)
+    env, obs = staged_route_scene(env_id, ego, cars, {**(env_config or {}), "duration": seconds})
+    seen: list[tuple[float, float]] = []  # (speed, s along the route) at every frame
+
+    def on_frame(env, driver) -> None:
+        vehicle = env.unwrapped.vehicle
+        seen.append((float(vehicle.speed), driver.route.coords(vehicle.position)[0]))
+
     try:
-        driver = APFController(shape, params)
-        driver.reset(env)
-        core = env.unwrapped
-        start, _ = driver.route.coords(core.vehicle.position)
-        lowest, crashed = core.vehicle.speed, False
-        while core.time < seconds:
-            obs, _, terminated, truncated, _ = env.step(driver.act(obs))
-            lowest, crashed = min(lowest, core.vehicle.speed), crashed or core.vehicle.crashed
-            if terminated or truncated:
-                break
-        end, _ = driver.route.coords(core.vehicle.position)
-        return crashed, float(lowest), float(end - start)
+        metrics = drive(env, APFController(shape, params), obs, on_frame)
     finally:
         env.close()
+    speeds, s = zip(*seen, strict=True)
+    return metrics.crashed, min(speeds), s[-1] - s[0]

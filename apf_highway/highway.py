@@ -283,12 +283,8 @@ def staged_scene(env_id: str, ego: tuple[int, float, float],
     def lane(i):
         return road.network.get_lane((start, end, i))
 
-    vehicle = core.vehicle
     lane_id, s, speed = ego
-    vehicle.position = lane(lane_id).position(s, 0.0)
-    vehicle.heading = lane(lane_id).heading_at(s)
-    vehicle.speed = speed
-    vehicle.on_state_update()
+    _place(core.vehicle, lane(lane_id), s, speed)
     for k, (lane_id, s, speed) in enumerate(cars):
         car = IDMVehicle(road, lane(lane_id).position(s, 0.0), lane(lane_id).heading_at(s), speed,
                          target_speed=speed, enable_lane_change=False)
@@ -314,14 +310,9 @@ def staged_route_scene(env_id: str, ego: tuple[tuple, float, float],
     env.reset(seed=0)
     core = env.unwrapped
     road = core.road
-    vehicle = core.vehicle
-    road.vehicles = [vehicle]
+    road.vehicles = [core.vehicle]
     lane_index, s, speed = ego
-    lane = road.network.get_lane(lane_index)
-    vehicle.position = lane.position(s, 0.0)
-    vehicle.heading = lane.heading_at(s)
-    vehicle.speed = speed
-    vehicle.on_state_update()
+    _place(core.vehicle, road.network.get_lane(lane_index), s, speed)
     for lane_index, s, speed, goal in cars:
         lane = road.network.get_lane(lane_index)
         car = IDMVehicle(road, lane.position(s, 0.0), lane.heading_at(s), speed,
@@ -329,3 +320,11 @@ def staged_route_scene(env_id: str, ego: tuple[tuple, float, float],
         car.plan_route_to(goal)
         road.vehicles.append(car)
     return env, core.observation_type.observe()
+
+
+def _place(vehicle, lane, s: float, speed: float) -> None:
+    """Put a vehicle on a lane's centre at arc length s [m], along the lane, at speed [m/s]."""
+    vehicle.position = lane.position(s, 0.0)
+    vehicle.heading = lane.heading_at(s)
+    vehicle.speed = speed
+    vehicle.on_state_update()

@@ -891,6 +891,26 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, buffer_s, shape, fp, cp
 
 
 @_jit
+def route_frame(obs, path, hint, fp, cp):
+    """The ego of an observation on a path table: its nearest sample j_e (searched around
+    `hint`, see `path_coords`), s_e, d_e [m], the path heading there h_e [rad], its velocity
+    along and across the path v_s, v_d [m/s], the last sample of the path ahead it checks j_end
+    (`route_horizon_s` x speed, at least `route_horizon_min_m`), and the minimum buffer's
+    semi-axis along the path buffer_s [m]."""
+    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
+    j_e, s_e, d_e = path_coords(ex, ey, path, hint)
+    h_e = path[j_e, PATH_HEADING]
+    c, s = math.cos(h_e), math.sin(h_e)
+    v_s, v_d = evx * c + evy * s, -evx * s + evy * c
+    horizon = max(cp.route_horizon_min_m, cp.route_horizon_s * max(v_s, 0.0))
+    j_end = j_e
+    while j_end + 1 < path.shape[0] and path[j_end + 1, PATH_S] - s_e <= horizon:
+        j_end += 1
+    buffer_s = fp.buffer_s_m + fp.buffer_headway_s * max(v_s, 0.0)
+    return j_e, s_e, d_e, h_e, v_s, v_d, j_end, buffer_s
+
+
+@_jit
 def route_step(obs, path, config, state, field, road, controller):
     """The whole policy step on a route's path table (`route.Route.table`): the ego's place on
     the path, the cars' conflicts on it (`conflicts`), the desired speed (`route_speed`), the
@@ -900,17 +920,10 @@ def route_step(obs, path, config, state, field, road, controller):
         return StepResult(BAD_EGO_ROW, 0.0, 0.0, NO_LANE)
     fp, rp, cp = field[0], road[0], controller[0]
     cf, st = config[0], state[0]
-    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
-    heading, speed = math.atan2(obs[0, 6], obs[0, 5]), math.sqrt(evx * evx + evy * evy)
-    j_e, s_e, d_e = path_coords(ex, ey, path, st.path_index)
-    h_e = path[j_e, PATH_HEADING]
-    c, s = math.cos(h_e), math.sin(h_e)
-    v_s, v_d = evx * c + evy * s, -evx * s + evy * c
-    horizon = max(cp.route_horizon_min_m, cp.route_horizon_s * max(v_s, 0.0))
-    j_end = j_e
-    while j_end + 1 < path.shape[0] and path[j_end + 1, PATH_S] - s_e <= horizon:
-        j_end += 1
-    buffer_s = fp.buffer_s_m + fp.buffer_headway_s * max(v_s, 0.0)
+    heading = math.atan2(obs[0, 6], obs[0, 5])
+    speed = math.sqrt(obs[0, 3] * obs[0, 3] + obs[0, 4] * obs[0, 4])
+    j_e, s_e, d_e, h_e, v_s, v_d, j_end, buffer_s = route_frame(obs, path, st.path_index, fp,
+                                                                 cp)
     push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
                                              buffer_s, cf.shape, fp, cp)
     v_des = route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)

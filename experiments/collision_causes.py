@@ -23,7 +23,7 @@ import numpy as np
 
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import load_rows
-from apf_highway.episode import make_driver
+from apf_highway.episode import drive, make_driver
 from apf_highway.errors import UsageError
 from apf_highway.highway import make_env
 
@@ -43,20 +43,20 @@ def crash_story(spec) -> dict | None:
 
 
 def drive_to_crash(env, obs, driver) -> dict | None:
-    """Drive a reset env; at the ego's first crash, what happened in the last `WINDOW_S`
-    (`_classify`); None when the episode ends without one."""
-    driver.reset(env)
+    """Drive a reset env to its end (`episode.drive`); at the ego's first crash, what happened
+    in the last `WINDOW_S` (`_classify`); None when the episode had none."""
     core = env.unwrapped
     history: deque = deque(maxlen=int(WINDOW_S * core.config["policy_frequency"]) + 1)
-    done = False
-    while not done:
-        obs, _, terminated, truncated, _ = env.step(driver.act(obs))
-        done = terminated or truncated
+    story: list[dict] = []
+
+    def on_frame(env, driver) -> None:
         history.append({id(v): (tuple(v.lane_index), float(v.speed))
                         for v in core.road.vehicles})
-        if core.vehicle.crashed:
-            return _classify(core, core.vehicle, history)
-    return None
+        if core.vehicle.crashed and not story:
+            story.append(_classify(core, core.vehicle, history))
+
+    drive(env, driver, obs, on_frame)
+    return story[0] if story else None
 
 
 def _classify(core, ego, history) -> dict:

@@ -13,36 +13,27 @@ from pathlib import Path
 
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import load_rows
-from apf_highway.episode import EpisodeSpec, make_driver
+from apf_highway.episode import EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
-from apf_highway.highway import make_env
 
 AHEAD_M = 40.0
 
 
 def blocked_at_end(spec: EpisodeSpec) -> tuple[bool, float]:
     """(a crashed car on the path ahead at the episode's end, the ego's final speed [m/s])."""
-    env = make_env(spec.env, density=spec.density, env_config=spec.env_config,
-                   stock_sim=spec.stock_sim)
-    obs, _ = env.reset(seed=spec.seed)
-    driver = make_driver(spec.controller, spec.params)
-    driver.reset(env)
-    core = env.unwrapped
-    done = False
-    while not done:
-        obs, _, terminated, truncated, _ = env.step(driver.act(obs))
-        done = terminated or truncated
-    route = driver.route
-    s_ego, _ = route.coords(core.vehicle.position)
-    lane_width = route.table[0, 4]
-    blocked = False
-    for car in core.road.vehicles:
-        if car is core.vehicle or not car.crashed:
-            continue
-        s, d = route.coords(car.position)
-        blocked |= 0.0 < s - s_ego <= AHEAD_M and abs(d) <= lane_width
-    env.close()
-    return blocked, float(core.vehicle.speed)
+    end: dict = {}
+
+    def on_frame(env, driver) -> None:  # every frame; the last one is the episode's end
+        core, route = env.unwrapped, driver.route
+        s_ego, _ = route.coords(core.vehicle.position)
+        end["speed"], end["blocked"] = float(core.vehicle.speed), False
+        for car in core.road.vehicles:
+            if car is not core.vehicle and car.crashed:
+                s, d = route.coords(car.position)
+                end["blocked"] |= 0.0 < s - s_ego <= AHEAD_M and abs(d) <= route.table[0, 4]
+
+    run_episode(spec, on_frame=on_frame)
+    return end["blocked"], end["speed"]
 
 
 def main() -> int:

@@ -39,12 +39,10 @@ def snapshot(t_s: float):
 def field_on_grid(obs, table, shape: str, xs, ys) -> np.ndarray:
     """eta of the car (observation row 1) at each grid point, as `step.conflicts` judges path
     samples."""
-    fp = Params().field.record[0]
+    params = Params()
+    fp = params.field.record[0]
     ex, ey, evx, evy = obs[0, 1:5]
-    j_e, _, _ = step.path_coords(ex, ey, table, -1)
-    h_e = table[j_e, step.PATH_HEADING]
-    v_s = evx * math.cos(h_e) + evy * math.sin(h_e)
-    buffer_s = fp["buffer_s_m"] + fp["buffer_headway_s"] * max(v_s, 0.0)
+    *_, v_s, _, _, buffer_s = step.route_frame(obs, table, -1, fp, params.controller.record[0])
     ox, oy, ovx, ovy = obs[1, 1] + ex, obs[1, 2] + ey, obs[1, 3] + evx, obs[1, 4] + evy
     o_heading = math.atan2(obs[1, 6], obs[1, 5])
     eta = np.empty((len(ys), len(xs)))
@@ -102,14 +100,7 @@ def _first_conflict(obs, table, shape, params):
     """(x, y of the first path sample inside the car's field, x, y of the point held short of)
     by `step.conflicts` with this observation (ego and car only), or None."""
     fp, cp = params.field.record[0], params.controller.record[0]
-    ex, ey, evx, evy = obs[0, 1:5]
-    j_e, s_e, _ = step.path_coords(ex, ey, table, -1)
-    h_e = table[j_e, step.PATH_HEADING]
-    v_s = evx * math.cos(h_e) + evy * math.sin(h_e)
-    v_d = -evx * math.sin(h_e) + evy * math.cos(h_e)
-    horizon = max(cp["route_horizon_min_m"], cp["route_horizon_s"] * max(v_s, 0.0))
-    j_end = int(np.searchsorted(table[:, step.PATH_S], s_e + horizon, side="right")) - 1
-    buffer_s = fp["buffer_s_m"] + fp["buffer_headway_s"] * max(v_s, 0.0)
+    j_e, s_e, _, h_e, v_s, v_d, j_end, buffer_s = step.route_frame(obs, table, -1, fp, cp)
     _, _, _, hold = step.conflicts(obs[:2], table, j_e, j_end, s_e, v_s, v_d, h_e, buffer_s,
                                    SHAPE_CODES[shape], fp, cp)
     if not math.isfinite(hold):
