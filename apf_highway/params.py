@@ -164,6 +164,15 @@ class ControllerParams(_Validated):
     lane_change_cooldown_s: float = _p(3.0, 0.0, doc="min time between lane changes [s]")
     brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
     brake_engage_mps2: float = _p(1.0, 0.0, doc="braking authority engages above this need [m/s^2]")
+    worst_case_following: bool = True
+    leader_brake_mps2: float = _p(
+        6.0, 0.0, 20.0, strict=True,
+        doc="worst-case following: a leader may brake this hard (highway-env's IDMVehicle.ACC_MAX) "
+            "[m/s^2]")
+    follow_engage_mps2: float = _p(
+        4.5, 0.0, 5.0, doc="worst-case following: the acceleration limit falls from a_max to "
+                           "-b_max as the deceleration that stops the ego behind a leader braking "
+                           "at leader_brake rises from this to b_max [m/s^2]")
     corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
     route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
                                                     "and curves, this time x speed [s]")
@@ -173,6 +182,13 @@ class ControllerParams(_Validated):
                                            "this [m/s^2]")
     curve_decel_mps2: float = _p(2.0, 0.0, 10.0, strict=True,
                                  doc="route: slowing for a curve or speed limit ahead [m/s^2]")
+
+    def _check_relations(self) -> None:
+        if self.follow_engage_mps2 >= self.b_max_mps2:
+            raise UsageError(
+                f"controller.follow_engage_mps2={self.follow_engage_mps2:g} >= "
+                f"controller.b_max_mps2={self.b_max_mps2:g}; allowed: follow_engage_mps2 < "
+                "b_max_mps2 (set controller.worst_case_following=false to turn it off)")
 
 
 @dataclass(frozen=True)

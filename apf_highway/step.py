@@ -368,9 +368,11 @@ def path_terms(ego_sd, v_s, obs_sd, obs_v, eta, d_target, fp, cp):
     the target lane's centre), 0 from `CORRIDOR_RAMP_M` more. Returns (push, need): push = sum of
     in-path weight x sign(r_s) x phi(eta) (k_long push is the obstacle braking [m/s^2]); need =
     the deceleration [m/s^2, <= 0] that stops the ego `brake_gap_min_m` short of every in-path car
-    ahead it closes on (`braking_need`); 0 when there is none.
+    ahead it closes on (`braking_need`); 0 when there is none. Also returns stop = the largest
+    `worst_case_need` [m/s^2, >= 0] over the in-path cars ahead (0 with none, or when
+    `worst_case_following` is off).
     """
-    push = need = 0.0
+    push = need = stop = 0.0
     for i in range(obs_sd.shape[0]):
         rs = ego_sd[0] - obs_sd[i, 0]
         gap_here = abs(ego_sd[1] - obs_sd[i, 1]) - fp.width_m
@@ -381,11 +383,23 @@ def path_terms(ego_sd, v_s, obs_sd, obs_v, eta, d_target, fp, cp):
         e = eta[i]
         if e < 1.0 and rs != 0.0:
             push += repulsion_intensity(e) * math.copysign(weight, rs)
-        closing = v_s - obs_v[i, 0]
-        if rs < 0 and weight > 0 and closing > 0:
+        if rs < 0 and weight > 0:
             room = max(-rs - fp.length_m - cp.brake_gap_min_m, MIN_ROOM_M)
-            need = min(need, -braking_need(closing, room))
-    return push, need
+            closing = v_s - obs_v[i, 0]
+            if closing > 0:
+                need = min(need, -braking_need(closing, room))
+            if cp.worst_case_following:
+                stop = max(stop, worst_case_need(v_s, obs_v[i, 0], room, cp.leader_brake_mps2))
+    return push, need, stop
+
+
+@_jit
+def worst_case_need(v_mps, v_leader_mps, room_m, leader_brake_mps2):
+    """Deceleration [m/s^2] that stops the ego within `room_m` [m] beyond where a leader now at
+    `v_leader_mps` stops when it brakes at `leader_brake_mps2` from now on: v^2 / (2 (room +
+    v_l^2 / (2 b_l))) (constant decelerations; the ego stops after the leader)."""
+    v_l = max(v_leader_mps, 0.0)
+    return braking_need(max(v_mps, 0.0), room_m + v_l * v_l / (2 * leader_brake_mps2))
 
 
 # --- lane selection (the policy in words: `lane_selection`) -----------------------------------
@@ -415,12 +429,12 @@ def neighbours(s_ego, lane_d, obs_sd, obs_v, lane_width, fp):
 @_jit
 def free_speed(nb, v_des, cp):
     """Speed each lane allows [m/s]: v_des, or the leader's speed plus what the free gap buys
-    (gap beyond `safe_gap_min_m`, spread over `free_gap_time_s`), when the leader is within
-    `lookahead_m`."""
+    (gap beyond `safe_gap_min_m` or the `following_gap` at the leader's speed, whichever is
+    longer, spread over `free_gap_time_s`), when the leader is within `lookahead_m`."""
     out = np.empty(nb.gap_front.shape[0])
     for j in range(out.shape[0]):
-        limited = nb.v_front[j] + max(nb.gap_front[j] - cp.safe_gap_min_m, 0.0) / (
-            cp.free_gap_time_s)
+        kept = max(cp.safe_gap_min_m, following_gap(nb.v_front[j], cp))
+        limited = nb.v_front[j] + max(nb.gap_front[j] - kept, 0.0) / cp.free_gap_time_s
         out[j] = v_des if nb.gap_front[j] > cp.lookahead_m else min(v_des, limited)
     return out
 
@@ -471,16 +485,24 @@ FRONT_GAP, REAR_GAP, FRONT_CLOSING, REAR_CLOSING = range(4)
 def lane_checks(nb, j, v_ego, cp, committed=False):
     """Lane j's lane-change checks, a tuple of 4 booleans: FRONT_GAP, REAR_GAP (the gaps at least
     `gaps_asked`), FRONT_CLOSING, REAR_CLOSING (the closing speeds can be absorbed: the ego brakes
-    at most b_safe behind the new leader, the new follower likewise).
+    at most b_safe behind the new leader, the new follower likewise; with
+    `worst_case_following`, a change starts only where the ego can still stop behind the new
+    leader should it brake at `leader_brake_mps2`: `worst_case_need` at most b_max).
 
-    committed: for a change under way, the front time gap is not asked for (the ego's own braking
-    for its new leader restores it; asking for it would abort every change that accelerates)."""
+    committed: for a change under way (or an emergency escape), neither the front time gap nor
+    the worst-case stop is asked for (the ego's own braking for its new leader restores them;
+    asking would abort every change that accelerates, and refuse escapes from a lane where the
+    ego cannot stop at all)."""
     g0 = cp.safe_gap_min_m
     gap_f, gap_r = nb.gap_front[j], nb.gap_rear[j]
     front_asked, rear_asked, closing_f, closing_r = gaps_asked(nb, j, v_ego, cp, committed)
     front_gap, rear_gap = gap_f >= front_asked, gap_r >= rear_asked
     front_closing = closing_f <= 0 or braking_need(
         closing_f, max(gap_f - g0, MIN_ROOM_M)) <= cp.b_safe_mps2
+    if cp.worst_case_following and not committed and math.isfinite(gap_f):
+        front_closing = front_closing and worst_case_need(
+            v_ego, nb.v_front[j], max(gap_f - cp.brake_gap_min_m, MIN_ROOM_M),
+            cp.leader_brake_mps2) <= cp.b_max_mps2
     rear_closing = closing_r <= 0 or braking_need(
         closing_r, max(gap_r - g0, MIN_ROOM_M)) <= cp.b_safe_mps2
     return front_gap, rear_gap, front_closing, rear_closing
@@ -634,12 +656,13 @@ def desired_speed(v_mps, v_des_mps, rp):
 
 
 @_jit
-def longitudinal(v_s, v_des, push, need, dt, rp, cp):
+def longitudinal(v_s, v_des, push, need, stop, dt, rp, cp):
     """Acceleration [m/s^2]: goal term towards v_des [m/s] + k_long x the in-path repulsion
     `push`, capped by braking authority (once the braking need `need` [m/s^2] exceeds
-    `brake_engage_mps2`, brake at least that hard); never below a standstill."""
+    `brake_engage_mps2`, brake at least that hard) and by the worst-case following limit
+    (`following_limit` of `stop` [m/s^2]); never below a standstill."""
     accel = desired_speed(v_s, v_des, rp) + cp.k_long * push
-    accel = min(max(accel, -cp.b_max_mps2), cp.a_max_mps2)
+    accel = min(max(accel, -cp.b_max_mps2), cp.a_max_mps2, following_limit(stop, cp))
     if need < -cp.brake_engage_mps2:
         accel = min(accel, need)
     accel = max(accel, -cp.b_max_mps2)
@@ -647,6 +670,31 @@ def longitudinal(v_s, v_des, push, need, dt, rp, cp):
     # cars keep integrating a negative speed, and a reversing ego with steering turns across the
     # road).
     return max(accel, min(-v_s / dt, cp.a_max_mps2))
+
+
+@_jit
+def following_limit(stop, cp):
+    """Acceleration limit [m/s^2] from the worst-case stopping need `stop` [m/s^2]
+    (`worst_case_need`): a_max up to `follow_engage_mps2`, falling linearly to -b_max at b_max
+    (the most the ego can brake), -b_max beyond."""
+    if stop <= cp.follow_engage_mps2:
+        return cp.a_max_mps2
+    share = min((stop - cp.follow_engage_mps2) / (cp.b_max_mps2 - cp.follow_engage_mps2), 1.0)
+    return cp.a_max_mps2 - (cp.a_max_mps2 + cp.b_max_mps2) * share
+
+
+@_jit
+def following_gap(v_mps, cp):
+    """Bumper gap [m] the worst-case following limit settles at behind a leader at the ego's
+    own speed v [m/s]: where `following_limit` is 0; 0 when `worst_case_following` is off (or v is
+    not finite: no leader)."""
+    if not cp.worst_case_following or not math.isfinite(v_mps):
+        return 0.0
+    engage, a_max, b_max = cp.follow_engage_mps2, cp.a_max_mps2, cp.b_max_mps2
+    settled = engage + a_max * (b_max - engage) / (a_max + b_max)  # the need where the limit is 0
+    v = max(v_mps, 0.0)
+    room = v * v / (2 * settled) - v * v / (2 * cp.leader_brake_mps2)
+    return max(room, 0.0) + cp.brake_gap_min_m
 
 
 @_jit
@@ -681,16 +729,16 @@ def control_step(scene, config, state, field, road, controller):
     ego_sd, ego_v, lane_d, current = scene.ego_sd, scene.ego_v, scene.lane_d, scene.current
     eta, force, lane_potential = obstacle_terms(cf.shape, ego_sd[0], ego_sd[1], lane_d, ego_v,
                                                 scene.obs_sd, scene.obs_v, fp)
-    push, need = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta, lane_d[current],
-                            fp, cp)
+    push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
+                                  lane_d[current], fp, cp)
     nb = neighbours(ego_sd[0], lane_d, scene.obs_sd, scene.obs_v, scene.lane_width_m, fp)
     target, speed_cap = select_lane(st, current, nb, ego_v[0], lane_potential,
                                     need < -cp.b_max_mps2, cp)
     if target != current:
-        push, need = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
-                                lane_d[target], fp, cp)
+        push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
+                                      lane_d[target], fp, cp)
     v_des = min(cp.v_des_mps, scene.speed_limit_mps, speed_cap)
-    accel = longitudinal(ego_v[0], v_des, push, need, cf.dt_s, rp, cp)
+    accel = longitudinal(ego_v[0], v_des, push, need, stop, cf.dt_s, rp, cp)
     half_width = scene.lane_width_m / 2
     d_min, d_max = lane_d.min() - half_width, lane_d.max() + half_width  # road edges
     steer = steering_command(ego_sd[1], lane_d[target], force[1], d_min, d_max, scene.speed_mps,
@@ -927,7 +975,7 @@ def route_step(obs, path, config, state, field, road, controller):
     push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
                                              buffer_s, cf.shape, fp, cp)
     v_des = route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)
-    accel = longitudinal(v_s, v_des, push, need, cf.dt_s, rp, cp)
+    accel = longitudinal(v_s, v_des, push, need, 0.0, cf.dt_s, rp, cp)
     half_width = path[j_e, PATH_WIDTH] / 2
     s_ahead = s_e + max(speed, MIN_STEER_SPEED_MPS) * cp.tau_pursuit_s
     steer = steering_command(d_e, 0.0, force_d, -half_width, half_width, speed, heading,

@@ -9,6 +9,13 @@ ground truth, in this order:
   `BRAKING_DROP_MPS` in the window;
 - `other`.
 
+Each crash is also marked `spawned unsafe` when, at the reset, the other car was already ahead
+in the ego's lane inside the ego's worst-case stopping distance: should it brake at highway-env's
+maximum (IDMVehicle.ACC_MAX, 6 m/s^2), braking at the ego's limit (`EGO_BRAKE_MPS2`, highway-env's
+ContinuousAction range) from the first step could not stop the ego behind it
+(`step.worst_case_need` above that limit). highway-env's dense spawns place cars 1-2 m apart, and
+an IDM car spawned that close to its own leader does brake at its maximum.
+
 Prints one line per crash (seed, time, cause, at fault, speeds) and the count per controller.
 
     python experiments/collision_causes.py BENCH_DIR|EPISODES.csv [--controllers a,b]
@@ -20,15 +27,18 @@ from collections import Counter, deque
 from pathlib import Path
 
 import numpy as np
+from highway_env.vehicle.behavior import IDMVehicle
 
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import load_rows
 from apf_highway.episode import drive, make_driver
 from apf_highway.errors import UsageError
 from apf_highway.highway import make_env
+from apf_highway.step import worst_case_need
 
 WINDOW_S = 3.0
 BRAKING_DROP_MPS = 2.0
+EGO_BRAKE_MPS2 = 5.0
 
 
 def crash_story(spec) -> dict | None:
@@ -48,25 +58,30 @@ def drive_to_crash(env, obs, driver) -> dict | None:
     core = env.unwrapped
     history: deque = deque(maxlen=int(WINDOW_S * core.config["policy_frequency"]) + 1)
     story: list[dict] = []
+    spawn: dict = {}
 
     def on_frame(env, driver) -> None:
+        if not spawn:  # the first call, after the driver's reset (which may replace the ego)
+            spawn.update({id(v): (tuple(v.lane_index), v.position.copy(), float(v.speed))
+                          for v in core.road.vehicles})
         history.append({id(v): (tuple(v.lane_index), float(v.speed))
                         for v in core.road.vehicles})
         if core.vehicle.crashed and not story:
-            story.append(_classify(core, core.vehicle, history))
+            story.append(_classify(core, core.vehicle, history, spawn))
 
     drive(env, driver, obs, on_frame)
     return story[0] if story else None
 
 
-def _classify(core, ego, history) -> dict:
+def _classify(core, ego, history, spawn) -> dict:
     hit = [v for v in core.road.vehicles if v is not ego and getattr(v, "crashed", False)]
     story = {"t_s": float(core.time), "ego_speed_mps": float(ego.speed), "cause": "other",
-             "other_speed_mps": float("nan")}
+             "other_speed_mps": float("nan"), "spawned_unsafe": False}
     if not hit:
         return story
     other = min(hit, key=lambda v: np.linalg.norm(v.position - ego.position))
     story["other_speed_mps"] = float(other.speed)
+    story["spawned_unsafe"] = _spawned_unsafe(spawn, ego, other)
     heading = np.array([np.cos(ego.heading), np.sin(ego.heading)])
     ahead = float(np.dot(other.position - ego.position, heading))
     first = history[0]
@@ -81,6 +96,21 @@ def _classify(core, ego, history) -> dict:
     elif id(other) in first and first[id(other)][1] - other.speed > BRAKING_DROP_MPS:
         story["cause"] = "leader braking"
     return story
+
+
+def _spawned_unsafe(spawn, ego, other) -> bool:
+    """At the reset, `other` was ahead in the ego's lane inside the ego's worst-case stopping
+    distance (see the module docstring)."""
+    if id(other) not in spawn:
+        return False
+    ego_lane, ego_xy, ego_v = spawn[id(ego)]
+    lane, xy, v = spawn[id(other)]
+    if lane != ego_lane:
+        return False
+    s_ego, s_other = (ego.road.network.get_lane(lane).local_coordinates(p)[0] for p in (ego_xy, xy))
+    gap = s_other - s_ego - (ego.LENGTH + other.LENGTH) / 2
+    return s_other > s_ego and (gap <= 0 or worst_case_need(
+        ego_v, v, gap, IDMVehicle.ACC_MAX) > EGO_BRAKE_MPS2)
 
 
 def main() -> int:
@@ -104,9 +134,10 @@ def main() -> int:
             print(f"{r['controller']} seed {r['seed']}: the rerun did not crash", file=sys.stderr)
             return 1
         fault = "at fault" if float(r["crashed_at_fault"]) else "not at fault"
-        counts[(r["controller"], story["cause"], fault)] += 1
-        print(f"{r['controller']} {r['env']} d={float(r['density']):g} seed {r['seed']}: "
-              f"t={story['t_s']:.1f} s, {story['cause']}, {fault}, ego "
+        spawn = ", spawned unsafe" if story["spawned_unsafe"] else ""
+        counts[(r["controller"], story["cause"], fault + spawn)] += 1
+        print(f"{r['controller']} {r['env']} d={float(r['density']):g} seed {r['seed']} "
+              f"{r['params']}: t={story['t_s']:.1f} s, {story['cause']}, {fault}{spawn}, ego "
               f"{story['ego_speed_mps']:.1f} m/s, other {story['other_speed_mps']:.1f} m/s")
     print(f"{len(crashed)} collisions")
     for (controller, cause, fault), n in sorted(counts.items()):

@@ -12,12 +12,14 @@ from apf_highway.params import ControllerParams, FieldParams
 from apf_highway.scene import read_observation
 from apf_highway.step import (
     Neighbours,
+    following_limit,
     free_speed,
     is_safe,
     lane_checks,
     observation_frame,
     obstacle_terms,
     path_terms,
+    worst_case_need,
 )
 
 coord = st.floats(-60, 60, allow_nan=False)
@@ -66,18 +68,54 @@ def test_path_terms_by_hand():
     obs_sd = np.array([[30.0, 0.0], [5.0, 4.0]])
     obs_v = np.array([[15.0, 0.0], [25.0, 0.0]])
     eta = np.array([0.5, 2.0])  # phi(0.5) = 2 (2 - 1) / 0.25 = 8; the car beside is outside
-    push, need = path_terms(ego, 25.0, obs_sd, obs_v, eta, 0.0, fp, cp)
+    push, need, stop = path_terms(ego, 25.0, obs_sd, obs_v, eta, 0.0, fp, cp)
     assert push == pytest.approx(-8.0)  # pushes the ego back (r_s < 0)
     assert need == pytest.approx(-(10.0**2) / (2 * (25.0 - 2.0)))
+    # Worst case: the leader stops in 15^2 / 12 = 18.75 m, the ego needs 25^2 / (2 (23 + 18.75)).
+    assert stop == pytest.approx(25.0**2 / (2 * (23.0 + 18.75)))
     # Towards the lane beside, its car 25 m ahead is in the path too (20 m bumper gap).
-    _, need_beside = path_terms(ego, 25.0, np.array([[25.0, 4.0]]), np.array([[20.0, 0.0]]),
+    _, need_beside, _ = path_terms(ego, 25.0, np.array([[25.0, 4.0]]), np.array([[20.0, 0.0]]),
                                 eta[1:], 4.0, fp, cp)
     assert need_beside == pytest.approx(-(5.0**2) / (2 * (20.0 - 2.0)))
     # Not while the ego keeps its lane: 2 m of lateral gap puts that car out of the path.
     assert path_terms(ego, 25.0, np.array([[25.0, 4.0]]), np.array([[20.0, 0.0]]), eta[1:], 0.0,
-                      fp, cp) == (0.0, 0.0)
+                      fp, cp) == (0.0, 0.0, 0.0)
     # Opening the gap (the car ahead is faster) asks no braking.
     assert path_terms(ego, 10.0, obs_sd, obs_v, eta, 0.0, fp, cp)[1] == 0
+
+
+@settings(max_examples=300, deadline=None)
+@given(v_ego=st.floats(0.5, 40), v_leader=st.floats(0, 40), room=st.floats(0.1, 150),
+       leader_brake=st.floats(1, 10))
+def test_braking_at_the_worst_case_need_stops_the_ego_behind_a_leader_braking_hard(
+        v_ego, v_leader, room, leader_brake):
+    """Both cars braking from now on (the leader at leader_brake, the ego at the need, when that
+    is no harder than the leader's): the gap beyond `room` [m] never closes, and reaches 0 as
+    the ego stops. (A harder need means the ego closes too fast for the leader's stop to
+    matter: the constant-speed need covers it.)"""
+    need = worst_case_need(v_ego, v_leader, room, leader_brake)
+    if need > leader_brake:
+        return
+    t = np.linspace(0.0, v_ego / need, 2001)
+    t_l = np.minimum(t, v_leader / leader_brake)
+    ego = v_ego * t - need * t * t / 2
+    leader = v_leader * t_l - leader_brake * t_l * t_l / 2
+    gap = room + leader - ego
+    assert gap.min() >= -1e-6 * (1 + room + v_ego * v_ego)
+    assert gap[-1] == pytest.approx(0.0, abs=1e-6 * (1 + room + v_ego * v_ego))
+
+
+@given(stop=st.floats(0, 50), engage=st.floats(0, 4.9))
+def test_the_following_limit_falls_from_a_max_to_full_braking(stop, engage):
+    params = ControllerParams(follow_engage_mps2=engage)
+    cp, a_max, b_max = params.values, params.a_max_mps2, params.b_max_mps2
+    limit = following_limit(stop, cp)
+    assert -b_max <= limit <= a_max
+    assert following_limit(stop + 0.1, cp) <= limit  # never asks less as the need grows
+    if stop <= engage:
+        assert limit == a_max
+    if stop >= b_max:
+        assert limit == -b_max
 
 
 def test_observation_frame_matches_the_lane_objects():
@@ -106,12 +144,26 @@ def test_lane_safety_and_free_speed_by_hand():
                     v_front=np.array([inf, 25.0, 10.0, 20.0]),
                     gap_rear=np.array([inf, inf, 30.0, 3.0]),
                     v_rear=np.array([0.0, 0.0, 25.0, 25.0]))
-    cp = ControllerParams().values  # 4 m + 0.8 s ahead, 0.5 s behind, 3 m/s^2, 80 m horizon
+    # 4 m + 0.8 s ahead, 0.5 s behind, 3 m/s^2, 80 m horizon
+    cp_off = ControllerParams(worst_case_following=False).values
     # lane 1: 12 m < 4 + 0.8 x 25; lane 2: closing 15 m/s on 8 m of room; lane 3: 3 m behind.
-    np.testing.assert_array_equal(is_safe(nb, 25.0, cp), [True, False, False, False])
-    np.testing.assert_array_equal(is_safe(nb, 25.0, cp, True), [True, True, False, False])
+    np.testing.assert_array_equal(is_safe(nb, 25.0, cp_off), [True, False, False, False])
+    np.testing.assert_array_equal(is_safe(nb, 25.0, cp_off, True), [True, True, False, False])
     # per lane: FRONT_GAP, REAR_GAP, FRONT_CLOSING, REAR_CLOSING
-    checks = [lane_checks(nb, j, 25.0, cp) for j in range(4)]
+    checks = [lane_checks(nb, j, 25.0, cp_off) for j in range(4)]
     np.testing.assert_array_equal(checks, [[True, True, True, True], [False, True, True, True],
                                            [False, True, False, True], [True, False, True, True]])
-    np.testing.assert_allclose(free_speed(nb, 30.0, cp), [30.0, 27.0, 12.0, 30.0])
+    # Worst case: behind lane 1's leader (25 m/s, 10 m of room) a stop takes
+    # 625 / (2 (10 + 625 / 12)) = 5.03 m/s^2 > b_max = 5: no change starts there (one under way
+    # goes on); lane 3's leader (20 m/s, 58 m) asks 625 / (2 (58 + 400 / 12)) = 3.4.
+    cp = ControllerParams().values
+    assert not lane_checks(nb, 1, 25.0, cp)[2] and lane_checks(nb, 1, 25.0, cp, True)[2]
+    assert lane_checks(nb, 3, 25.0, cp)[2]
+    # The free gap lies beyond the following gap (here the worst-case one, settled where the
+    # stopping need is 4.5 + 3 x 0.5 / 8 = 4.6875): a leader at 25 m/s is followed at
+    # 625 / 9.375 - 625 / 12 + 2 = 16.6 m, so lane 1's 12 m buy nothing; at 10 m/s,
+    # 100 / 9.375 - 100 / 12 + 2 = 4.3 m.
+    np.testing.assert_allclose(free_speed(nb, 30.0, cp), [
+        30.0, 25.0, 10.0 + (12.0 - (100 / 9.375 - 100 / 12 + 2)) / 4, 30.0])
+    # Without it, beyond `safe_gap_min_m` (4 m): 25 + 8 / 4 and 10 + 8 / 4.
+    np.testing.assert_allclose(free_speed(nb, 30.0, cp_off), [30.0, 27.0, 12.0, 30.0])

@@ -106,6 +106,37 @@ def test_crawling_car_too_close_to_stop_for_is_escaped_by_an_emergency_lane_chan
     assert _staged(shape, cars, duration=6, params=off)[0].crashed  # what the escape avoids
 
 
+def _follow_then_leader_stops(shape, worst_case):
+    """highway-v0 (15 Hz), both neighbour lanes blocked by cars alongside: the ego (25 m/s,
+    wanting 30) closes on a 25 m/s leader 40 m ahead and follows it for 8 s; then the leader
+    brakes at highway-env's maximum (IDMVehicle.ACC_MAX, 6 m/s^2) to a stop. Returns whether
+    the ego crashed, and the leader's speed at the end [m/s]."""
+    env, obs = staged_scene("highway-v0", (1, EGO_S, 25.0),
+                            [(1, EGO_S + 40.0, 25.0), (0, EGO_S, 25.0), (2, EGO_S, 25.0)],
+                            duration_s=16)
+    leader = env.unwrapped.road.vehicles[1]
+    ctrl = APFController(shape, Params().with_overrides(
+        {"controller.worst_case_following": worst_case, "controller.lane_change": False}))
+
+    def on_frame(env_, _driver):
+        if env_.unwrapped.time >= 8.0:
+            leader.target_speed = 0.0  # IDM's free-road term then asks -inf, clipped to -6
+
+    metrics = drive(env, ctrl, obs, on_frame)
+    env.close()
+    return metrics.crashed, leader.speed
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", SHAPES)
+def test_the_following_gap_lets_the_ego_stop_when_the_leader_brakes_at_the_env_maximum(shape):
+    """The worst-case following limit keeps the ego where braking at its own 5 m/s^2 stops it
+    behind a leader braking at 6; without it the same scene ends in the leader's boot."""
+    crashed, leader_speed = _follow_then_leader_stops(shape, worst_case=True)
+    assert not crashed and leader_speed < 1.0  # the leader did stop, the ego behind it
+    assert _follow_then_leader_stops(shape, worst_case=False)[0]
+
+
 @pytest.mark.episode
 @pytest.mark.parametrize("shape", SHAPES)
 def test_car_in_next_lane_at_same_s_does_not_push_ego_out(shape):
