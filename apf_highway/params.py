@@ -173,6 +173,12 @@ class ControllerParams(_Validated):
         4.5, 0.0, 5.0, doc="worst-case following: the acceleration limit falls from a_max to "
                            "-b_max as the deceleration that stops the ego behind a leader braking "
                            "at leader_brake rises from this to b_max [m/s^2]")
+    jerk_max_mps3: float = _p(
+        0.0, 0.0, 1e3, doc="the acceleration command changes by at most this; 0 = no limit "
+                           "[m/s^3]")
+    urgent_brake_mps2: float = _p(
+        4.0, 0.0, 5.0, doc="jerk limit: braking is not held back once a stop short of a car "
+                           "ahead needs more than this [m/s^2]")
     corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
     route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
                                                     "and curves, this time x speed [s]")

@@ -83,12 +83,13 @@ STATE_DTYPE = np.dtype([("t_s", np.float64), ("steering_rad", np.float64),
                         ("target", np.int64), ("origin", np.int64),
                         ("last_change_t_s", np.float64), ("seeking", np.int64),
                         ("seek_since_s", np.float64), ("path_index", np.int64),
-                        ("conflict_m", np.float64)])
+                        ("conflict_m", np.float64), ("accel_mps2", np.float64)])
 """An episode's state: time [s], last steering command [rad], and the lane selector's: the target
 lane, the lane a change under way started from, the time of the last change [s], the lane being
 sought and since when [s] (lanes as positions in the road's lanes, `NO_LANE` for none); on a
 route, the path sample nearest the ego (-1 before the first step) and the distance along the path
-the ego's centre may go before the nearest conflict [m] (inf for none)."""
+the ego's centre may go before the nearest conflict [m] (inf for none); the last acceleration
+command [m/s^2]."""
 
 
 def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarray:
@@ -98,8 +99,8 @@ def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarr
 
 def initial_state() -> np.ndarray:
     """A one-element `STATE_DTYPE` array: t = 0, no steering, no target, no change yet, not
-    seeking."""
-    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, NO_LANE, -np.inf, -1, np.inf)],
+    seeking, no acceleration."""
+    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, NO_LANE, -np.inf, -1, np.inf, 0.0)],
                     dtype=STATE_DTYPE)
 
 
@@ -656,16 +657,19 @@ def desired_speed(v_mps, v_des_mps, rp):
 
 
 @_jit
-def longitudinal(v_s, v_des, push, need, stop, dt, rp, cp):
+def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp):
     """Acceleration [m/s^2]: goal term towards v_des [m/s] + k_long x the in-path repulsion
     `push`, capped by braking authority (once the braking need `need` [m/s^2] exceeds
     `brake_engage_mps2`, brake at least that hard) and by the worst-case following limit
-    (`following_limit` of `stop` [m/s^2]); never below a standstill."""
+    (`following_limit` of `stop` [m/s^2]); changed from the last command `last` [m/s^2] by at
+    most the jerk limit (`jerk_limited`); never below a standstill."""
     accel = desired_speed(v_s, v_des, rp) + cp.k_long * push
     accel = min(max(accel, -cp.b_max_mps2), cp.a_max_mps2, following_limit(stop, cp))
     if need < -cp.brake_engage_mps2:
         accel = min(accel, need)
     accel = max(accel, -cp.b_max_mps2)
+    urgent = need < -cp.urgent_brake_mps2 or stop >= cp.b_max_mps2
+    accel = jerk_limited(accel, last, urgent, dt, cp)
     # Never reverse: brake at most to a standstill within one policy step dt [s] (highway-env's
     # cars keep integrating a negative speed, and a reversing ego with steering turns across the
     # road).
@@ -681,6 +685,19 @@ def following_limit(stop, cp):
         return cp.a_max_mps2
     share = min((stop - cp.follow_engage_mps2) / (cp.b_max_mps2 - cp.follow_engage_mps2), 1.0)
     return cp.a_max_mps2 - (cp.a_max_mps2 + cp.b_max_mps2) * share
+
+
+@_jit
+def jerk_limited(accel, last, urgent, dt, cp):
+    """The command `accel` [m/s^2] moved from the last one `last` by at most `jerk_max_mps3` x
+    dt; unlimited when that is 0, and braking harder than the limit allows is not held back when
+    `urgent` (a stop short of a car ahead needs more than `urgent_brake_mps2`, or a worst-case
+    stop needs b_max)."""
+    if cp.jerk_max_mps3 <= 0:
+        return accel
+    step = cp.jerk_max_mps3 * dt
+    limited = min(max(accel, last - step), last + step)
+    return accel if urgent and accel < limited else limited
 
 
 @_jit
@@ -738,7 +755,8 @@ def control_step(scene, config, state, field, road, controller):
         push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
                                       lane_d[target], fp, cp)
     v_des = min(cp.v_des_mps, scene.speed_limit_mps, speed_cap)
-    accel = longitudinal(ego_v[0], v_des, push, need, stop, cf.dt_s, rp, cp)
+    accel = longitudinal(ego_v[0], v_des, push, need, stop, st.accel_mps2, cf.dt_s, rp, cp)
+    st.accel_mps2 = accel
     half_width = scene.lane_width_m / 2
     d_min, d_max = lane_d.min() - half_width, lane_d.max() + half_width  # road edges
     steer = steering_command(ego_sd[1], lane_d[target], force[1], d_min, d_max, scene.speed_mps,
@@ -975,7 +993,8 @@ def route_step(obs, path, config, state, field, road, controller):
     push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
                                              buffer_s, cf.shape, fp, cp)
     v_des = route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)
-    accel = longitudinal(v_s, v_des, push, need, 0.0, cf.dt_s, rp, cp)
+    accel = longitudinal(v_s, v_des, push, need, 0.0, st.accel_mps2, cf.dt_s, rp, cp)
+    st.accel_mps2 = accel
     half_width = path[j_e, PATH_WIDTH] / 2
     s_ahead = s_e + max(speed, MIN_STEER_SPEED_MPS) * cp.tau_pursuit_s
     steer = steering_command(d_e, 0.0, force_d, -half_width, half_width, speed, heading,

@@ -15,6 +15,7 @@ from apf_highway.step import (
     following_limit,
     free_speed,
     is_safe,
+    jerk_limited,
     lane_checks,
     observation_frame,
     obstacle_terms,
@@ -116,6 +117,23 @@ def test_the_following_limit_falls_from_a_max_to_full_braking(stop, engage):
         assert limit == a_max
     if stop >= b_max:
         assert limit == -b_max
+
+
+@given(accel=st.floats(-5, 3), last=st.floats(-5, 3), urgent=st.booleans(),
+       jerk=st.sampled_from([0.0, 1.0, 3.0]))
+def test_the_jerk_limit_moves_the_command_at_most_its_rate_unless_braking_is_urgent(
+        accel, last, urgent, jerk):
+    dt = 1 / 15
+    cp = ControllerParams(jerk_max_mps3=jerk).values
+    out = jerk_limited(accel, last, urgent, dt, cp)
+    if jerk == 0:
+        assert out == accel  # off: the command as it was
+    elif urgent and accel < last - jerk * dt:
+        assert out == accel  # braking that safety needs is never held back
+    else:
+        assert abs(out - last) <= jerk * dt + 1e-12
+        assert out == accel or abs(out - last) == pytest.approx(jerk * dt)  # moves towards it
+        assert (out - last) * (accel - last) >= 0
 
 
 def test_observation_frame_matches_the_lane_objects():
