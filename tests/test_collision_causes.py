@@ -29,6 +29,7 @@ def test_a_car_running_into_the_stopped_ego_is_hit_from_behind():
     env.unwrapped.road.vehicles[-1].COMFORT_ACC_MIN = -0.01  # an IDM car that barely brakes
     story = load("collision_causes").drive_to_crash(env, obs, _Hold(brake=True))
     assert story is not None and story["cause"] == "hit from behind"
+    assert not story["spawned_unsafe"]  # it came from behind
 
 
 def test_the_ego_driving_into_a_car_braking_ahead_is_leader_braking():
@@ -36,3 +37,14 @@ def test_the_ego_driving_into_a_car_braking_ahead_is_leader_braking():
     env.unwrapped.road.vehicles[-1].target_speed = 0.0  # the leader brakes from the start
     story = load("collision_causes").drive_to_crash(env, obs, _Hold(brake=False))
     assert story is not None and story["cause"] == "leader braking"
+    # 7 m of bumper gap at 25 m/s: a stop behind a leader braking at 6 m/s^2 asks
+    # 625 / (2 (7 + 625 / 12)) = 5.3 m/s^2 of the ego, more than its 5.
+    assert story["spawned_unsafe"]
+
+
+def test_a_leader_spawned_far_enough_to_stop_behind_is_not_spawned_unsafe():
+    env, obs = staged_scene("highway-v0", (1, 100.0, 25.0), [(1, 140.0, 25.0)], duration_s=8)
+    env.unwrapped.road.vehicles[-1].target_speed = 0.0
+    story = load("collision_causes").drive_to_crash(env, obs, _Hold(brake=False))
+    assert story is not None and story["cause"] == "leader braking"
+    assert not story["spawned_unsafe"]  # 35 m: a stop asks 625 / (2 (35 + 52.1)) = 3.6 m/s^2

@@ -1,0 +1,59 @@
+"""What a revision changed, paired on the same episodes: each controller of a NEW run against
+itself in an OLD run (same env, density, params and seed), with `compare.paired_comparisons`
+(signed-rank for means, exact McNemar for events).
+
+    python experiments/revision_effect.py OLD NEW [--metrics a,b] [--controllers a,b]
+
+OLD, NEW: a bench folder or an episodes.csv. Prints one line per controller, env, density and
+metric: the mean difference NEW - OLD with its 95 % interval and p-value (for events, the seeds
+where only NEW or only OLD had it).
+"""
+
+import argparse
+import sys
+
+from apf_highway.compare import load_rows, paired_comparisons
+from apf_highway.errors import UsageError
+
+DEFAULT_METRICS = ("crashed", "crashed_at_fault", "mean_speed_mps", "rms_jerk_mps3",
+                   "min_ttc_s", "comfortable", "lane_changes")
+
+
+def revision_effect(old: list[dict], new: list[dict], metrics, controllers=None) -> list[dict]:
+    """`paired_comparisons` rows of each controller's NEW rows against its OLD ones."""
+    out = []
+    names = sorted({r["controller"] for r in new} & {r["controller"] for r in old})
+    for name in names:
+        if controllers and name not in controllers:
+            continue
+        rows = [{**r, "controller": "new"} for r in new if r["controller"] == name]
+        rows += [{**r, "controller": "old"} for r in old if r["controller"] == name]
+        out += [{**c, "controller": name} for c in paired_comparisons(rows, baseline="old")
+                if c["metric"] in metrics]
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("old")
+    parser.add_argument("new")
+    parser.add_argument("--metrics", default=",".join(DEFAULT_METRICS))
+    parser.add_argument("--controllers", help="only these (comma-separated)")
+    args = parser.parse_args()
+    try:
+        old, new = load_rows(args.old), load_rows(args.new)
+    except UsageError as exc:
+        print(f"revision_effect: {exc}", file=sys.stderr)
+        return 2
+    wanted = set(args.controllers.split(",")) if args.controllers else None
+    for c in revision_effect(old, new, args.metrics.split(","), wanted):
+        only = (f", only new {c['only_controller']} / only old {c['only_baseline']}"
+                if c["test"] == "exact McNemar" else "")
+        print(f"{c['controller']} {c['env']} d={c['density']:g} {c['metric']}: "
+              f"{c['mean_diff']:+.3f} [{c['ci_low']:+.3f}, {c['ci_high']:+.3f}] (n={c['n']}, "
+              f"p={c['p_value']:.2g}{only})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
