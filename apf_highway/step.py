@@ -366,10 +366,10 @@ def path_terms(ego_sd, v_s, obs_sd, obs_v, eta, d_target, fp, cp):
     """What the cars in the ego's path ask of its speed, towards lane offset d_target [m].
 
     A car's in-path weight is 1 up to `corridor_margin_m` of lateral gap (from the ego, or from
-    the target lane's centre), 0 from `CORRIDOR_RAMP_M` more. Returns (push, need): push = sum of
-    in-path weight x sign(r_s) x phi(eta) (k_long push is the obstacle braking [m/s^2]); need =
-    the deceleration [m/s^2, <= 0] that stops the ego `brake_gap_min_m` short of every in-path car
-    ahead it closes on (`braking_need`); 0 when there is none. Also returns stop = the largest
+    the target lane's centre), 0 from `CORRIDOR_RAMP_M` more. Returns (push, need, stop): push =
+    sum of in-path weight x sign(r_s) x phi(eta) (k_long push is the obstacle braking [m/s^2]);
+    need = the deceleration [m/s^2, <= 0] that stops the ego `brake_gap_min_m` short of every
+    in-path car ahead it closes on (`braking_need`), 0 when there is none; stop = the largest
     `worst_case_need` [m/s^2, >= 0] over the in-path cars ahead (0 with none, or when
     `worst_case_following` is off).
     """
