@@ -4,16 +4,21 @@ ones) episode by episode, for the episodes both runs hold.
     python experiments/compare_episodes.py OLD NEW [--controllers a,b] [--ignore-sim]
 
 OLD, NEW: a bench output folder (its results.sqlite, full precision) or an episodes.csv file
-(as written, rounded). Prints how many episodes are in both and how many match exactly; exits 1
-if any differs.
+(as written, rounded). Two folders are compared at full precision; a folder against a CSV is
+read as the episodes.csv it would write (`exports.episode_rows`, six digits). Prints how many
+episodes are in both and how many match exactly; exits 1 if any differs.
 """
 
 import argparse
 import csv
+import io
 import json
 import sqlite3
 import sys
 from pathlib import Path
+
+from apf_highway.exports import EPISODE_COLUMNS, csv_text, episode_rows
+from apf_highway.store import ResultsStore
 
 KEY = ("controller", "env", "density", "params", "seed")
 BEHAVIOUR = ("crashed", "offroad", "sim_time_s", "distance_m", "mean_speed_mps", "min_ttc_s",
@@ -27,13 +32,19 @@ def _without_sim(params: str) -> str:
     return json.dumps(values, separators=(",", ":"))
 
 
-def load(path: Path) -> dict:
-    """(controller, env, density, params, seed) -> behaviour values, from a store or a CSV."""
-    if path.is_dir():
+def load(path: Path, as_csv: bool = False) -> dict:
+    """(controller, env, density, params, seed) -> behaviour values, from a store or a CSV;
+    as_csv: a store's rows as its episodes.csv would hold them."""
+    if path.is_dir() and not as_csv:
         con = sqlite3.connect(f"file:{path / 'results.sqlite'}?mode=ro", uri=True)
         rows = con.execute(f"SELECT {', '.join(KEY + BEHAVIOUR)} FROM episodes "
                            "WHERE status = 'ok'").fetchall()
         return {tuple(str(v) for v in r[:len(KEY)]): r[len(KEY):] for r in rows}
+    if path.is_dir():
+        with ResultsStore(path / "results.sqlite") as store:
+            text = csv_text(episode_rows(store.rows("ok")), EPISODE_COLUMNS)
+        reader = csv.DictReader(io.StringIO(text))
+        return {tuple(r[k] for k in KEY): tuple(r[c] for c in BEHAVIOUR) for r in reader}
     with open(path, newline="") as f:
         return {tuple(r[k] for k in KEY): tuple(r[c] for c in BEHAVIOUR)
                 for r in csv.DictReader(f)}
@@ -48,7 +59,8 @@ def main() -> int:
                         help="pair rows that differ only in the stock-road marker")
     args = parser.parse_args()
     try:
-        old, new = load(args.old), load(args.new)
+        as_csv = not (args.old.is_dir() and args.new.is_dir())
+        old, new = load(args.old, as_csv), load(args.new, as_csv)
     except (OSError, sqlite3.Error, KeyError) as exc:
         print(f"compare_episodes: cannot read the runs: {exc}", file=sys.stderr)
         return 2
