@@ -668,8 +668,7 @@ def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp):
     if need < -cp.brake_engage_mps2:
         accel = min(accel, need)
     accel = max(accel, -cp.b_max_mps2)
-    urgent = need < -cp.urgent_brake_mps2 or stop >= cp.b_max_mps2
-    accel = jerk_limited(accel, last, urgent, dt, cp)
+    accel = jerk_limited(accel, last, need, stop, dt, cp)
     # Never reverse: brake at most to a standstill within one policy step dt [s] (highway-env's
     # cars keep integrating a negative speed, and a reversing ego with steering turns across the
     # road).
@@ -688,15 +687,16 @@ def following_limit(stop, cp):
 
 
 @_jit
-def jerk_limited(accel, last, urgent, dt, cp):
+def jerk_limited(accel, last, need, stop, dt, cp):
     """The command `accel` [m/s^2] moved from the last one `last` by at most `jerk_max_mps3` x
     dt; unlimited when that is 0, and braking harder than the limit allows is not held back when
-    `urgent` (a stop short of a car ahead needs more than `urgent_brake_mps2`, or a worst-case
-    stop needs b_max)."""
+    it is urgent: the braking need `need` [m/s^2, <= 0] asks more than `urgent_brake_mps2`, or the
+    worst-case stop `stop` [m/s^2] needs b_max."""
     if cp.jerk_max_mps3 <= 0:
         return accel
     step = cp.jerk_max_mps3 * dt
     limited = min(max(accel, last - step), last + step)
+    urgent = need < -cp.urgent_brake_mps2 or stop >= cp.b_max_mps2
     return accel if urgent and accel < limited else limited
 
 

@@ -17,8 +17,9 @@ import sqlite3
 import sys
 from pathlib import Path
 
+from apf_highway.compare import load_rows
+from apf_highway.errors import UsageError
 from apf_highway.exports import EPISODE_COLUMNS, csv_text, episode_rows
-from apf_highway.store import ResultsStore
 
 KEY = ("controller", "env", "density", "params", "seed")
 BEHAVIOUR = ("crashed", "offroad", "sim_time_s", "distance_m", "mean_speed_mps", "min_ttc_s",
@@ -35,19 +36,17 @@ def _without_sim(params: str) -> str:
 def load(path: Path, as_csv: bool = False) -> dict:
     """(controller, env, density, params, seed) -> behaviour values, from a store or a CSV;
     as_csv: a store's rows as its episodes.csv would hold them."""
+    if path.is_dir() and not (path / "results.sqlite").is_file():
+        raise UsageError(f"{path} holds no results.sqlite")
     if path.is_dir() and not as_csv:
         con = sqlite3.connect(f"file:{path / 'results.sqlite'}?mode=ro", uri=True)
         rows = con.execute(f"SELECT {', '.join(KEY + BEHAVIOUR)} FROM episodes "
                            "WHERE status = 'ok'").fetchall()
         return {tuple(str(v) for v in r[:len(KEY)]): r[len(KEY):] for r in rows}
+    rows = load_rows(path)  # UsageError: a folder without results.sqlite, an unreadable file
     if path.is_dir():
-        with ResultsStore(path / "results.sqlite") as store:
-            text = csv_text(episode_rows(store.rows("ok")), EPISODE_COLUMNS)
-        reader = csv.DictReader(io.StringIO(text))
-        return {tuple(r[k] for k in KEY): tuple(r[c] for c in BEHAVIOUR) for r in reader}
-    with open(path, newline="") as f:
-        return {tuple(r[k] for k in KEY): tuple(r[c] for c in BEHAVIOUR)
-                for r in csv.DictReader(f)}
+        rows = csv.DictReader(io.StringIO(csv_text(episode_rows(rows), EPISODE_COLUMNS)))
+    return {tuple(r[k] for k in KEY): tuple(r[c] for c in BEHAVIOUR) for r in rows}
 
 
 def main() -> int:
@@ -61,7 +60,7 @@ def main() -> int:
     try:
         as_csv = not (args.old.is_dir() and args.new.is_dir())
         old, new = load(args.old, as_csv), load(args.new, as_csv)
-    except (OSError, sqlite3.Error, KeyError) as exc:
+    except (OSError, sqlite3.Error, KeyError, UsageError) as exc:
         print(f"compare_episodes: cannot read the runs: {exc}", file=sys.stderr)
         return 2
     if args.ignore_sim:

@@ -32,3 +32,10 @@ def test_a_bench_folder_matches_its_own_csv_and_itself(tmp_path, monkeypatch, ca
     (tmp_path / "edited.csv").write_text("\n".join([rows[0], ",".join(first), *rows[2:]]) + "\n")
     code, text = _compare(monkeypatch, capsys, out, tmp_path / "edited.csv")
     assert code == 1 and "4 episodes in both runs, 3 identical" in text
+
+
+def test_a_folder_without_a_store_is_refused_and_left_empty(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["compare_episodes.py", str(tmp_path), str(tmp_path)])
+    assert load("compare_episodes").main() == 2
+    assert "holds no results.sqlite" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())

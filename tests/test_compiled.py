@@ -125,7 +125,10 @@ def test_the_jerk_limit_moves_the_command_at_most_its_rate_unless_braking_is_urg
         accel, last, urgent, jerk):
     dt = 1 / 15
     cp = ControllerParams(jerk_max_mps3=jerk).values
-    out = jerk_limited(accel, last, urgent, dt, cp)
+    need = -4.5 if urgent else -1.0  # urgent: beyond urgent_brake_mps2 (4)
+    out = jerk_limited(accel, last, need, 0.0, dt, cp)
+    assert jerk_limited(accel, last, 0.0, 5.0, dt, cp) == jerk_limited(accel, last, -4.5, 0.0,
+                                                                      dt, cp)  # b_max stop too
     if jerk == 0:
         assert out == accel  # off: the command as it was
     elif urgent and accel < last - jerk * dt:
