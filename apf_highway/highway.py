@@ -1,4 +1,5 @@
-"""highway-env adapter: the one module that imports highway_env.
+"""highway-env adapter: with `fast_road` and `fast_observation`, the only modules that import
+highway_env.
 
 `make_env` builds an env with the observation and action the controller needs; `IDMReference`
 lets highway-env's own IDM + MOBIL driver drive the ego, as the benchmark's reference.
@@ -165,9 +166,10 @@ def fast_road_verified() -> bool:
 
 
 @functools.cache
-def _env_subclass(env_id: str, fast_road: bool) -> type:
-    """`env_id`'s class without rewards, and with `fast_road.FastRoad` after every reset when
-    `fast_road`. Rewards: merge-v0 and roundabout-v0 (highway-env 1.12.1) compute theirs with
+def _env_subclass(env_id: str, fast_sim: bool) -> type:
+    """`env_id`'s class without rewards, and with `fast_road.FastRoad` after every reset and
+    `fast_observation.FastKinematicObservation` whenever the spaces are defined when
+    `fast_sim`. Rewards: merge-v0 and roundabout-v0 (highway-env 1.12.1) compute theirs with
     `action in [0, 2]`, which raises for a continuous action array; no driver here uses rewards,
     so every env reports 0."""
     base = _env_class(env_id)
@@ -181,15 +183,19 @@ def _env_subclass(env_id: str, fast_road: bool) -> type:
     members = {"_rewards": _rewards, "_reward": _reward}
     if "_spawn_vehicle" in vars(base) and "step" in vars(base):
         members.update(_spawning_at_own_rate(base))
-    if fast_road:
-        from apf_highway.fast_road import accelerate
+    if fast_sim:
+        from apf_highway import fast_observation, fast_road
 
         def _reset(self) -> None:
             base._reset(self)
-            accelerate(self.road)
+            fast_road.accelerate(self.road)
 
-        members["_reset"] = _reset
-    name = f"{base.__name__}NoReward{'FastRoad' if fast_road else ''}"
+        def define_spaces(self) -> None:
+            base.define_spaces(self)
+            fast_observation.accelerate(self.observation_type)
+
+        members.update(_reset=_reset, define_spaces=define_spaces)
+    name = f"{base.__name__}NoReward{'FastSim' if fast_sim else ''}"
     return type(name, (base,), members)
 
 

@@ -7,6 +7,7 @@ from highway_env.road.road import Road, RoadNetwork
 from highway_env.vehicle.kinematics import Vehicle
 
 from apf_highway.bench import Experiment
+from apf_highway.fast_observation import FastKinematicObservation
 from apf_highway.fast_road import FastRegulatedRoad, FastRoad
 from apf_highway.highway import make_env
 
@@ -57,7 +58,37 @@ def test_make_env_uses_the_fast_road_unless_asked_for_the_stock_one():
 @pytest.mark.episode
 @pytest.mark.parametrize("env_id, seed", [("highway-fast-v0", 2020), ("merge-v0", 2021),
                                           ("roundabout-v0", 2022), ("intersection-v0", 2023)])
-def test_every_vehicle_state_is_identical_to_the_stock_road(env_id, seed):
-    compared, differing, same_metrics = _check_module().compare(env_id, seed, "focal-relative",
-                                                                duration_s=10)
+def test_every_vehicle_state_and_observation_is_identical_to_the_stock_sim(env_id, seed):
+    compared, differing, observed, obs_differing, same_metrics = _check_module().compare(
+        env_id, seed, "focal-relative", duration_s=10)
     assert compared > 100 and differing == 0 and same_metrics
+    assert observed > 10 and obs_differing == 0
+
+
+@pytest.mark.parametrize("env_id", ["highway-v0", "merge-v0", "roundabout-v0"])
+def test_fast_observation_equals_highway_envs_own_byte_for_byte(env_id):
+    from highway_env.envs.common.observation import KinematicObservation
+
+    env = make_env(env_id)
+    obs, _ = env.reset(seed=2030)
+    core = env.unwrapped
+    assert type(core.observation_type) is FastKinematicObservation
+    for _ in range(5):
+        obs, *_ = env.step(np.array([0.5, 0.05]))
+        own = KinematicObservation.observe(core.observation_type)
+        assert obs.dtype == own.dtype and obs.tobytes() == own.tobytes()
+    # a config the fast path does not answer goes to highway-env's own observe
+    core.observation_type.normalize = True
+    assert core.observation_type.observe().tobytes() == KinematicObservation.observe(
+        core.observation_type).tobytes()
+
+
+def test_measure_bench_times_the_files_make_bench_runs_and_refuses_a_bad_fraction(capsys):
+    from experiment_scripts import load
+
+    script = load("measure_bench")
+    files = script.bench_files()
+    assert [f.name for f in files][:2] == ["highway.toml", "kv_sweep.toml"] and len(files) >= 6
+    assert all(f.is_file() for f in files)
+    assert script.main(["--fraction", "0"]) == 2
+    assert "--fraction 0.0 must be in (0, 1]" in capsys.readouterr().err
