@@ -6,7 +6,8 @@ pairing. For every (controller, baseline, env, density, params) group and metric
 
 - continuous metrics: n paired seeds, the mean of the differences (controller - baseline) with
   its Student-t 95 % interval, and the two-sided Wilcoxon signed-rank p-value;
-- events (crashed, crashed_at_fault, comfortable, ttc_ok, arrived): the mean difference of the
+- events (crashed, crashed_at_fault, comfortable, ttc_ok, arrived, crashed_head_on,
+  overtook): the mean difference of the
   0/1 values with the same interval, the discordant pairs (only the controller, only the
   baseline) and the exact McNemar p-value.
 """
@@ -21,8 +22,9 @@ DEFAULT_BASELINE = "centred-ellipse"
 CONTINUOUS = ("mean_speed_mps", "route_progress_m", "rms_jerk_mps3", "min_ttc_s",
               "min_ttc_projected_s",
               "lane_changes", "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3",
-              "max_abs_lat_accel_mps2")
-EVENTS = ("crashed", "crashed_at_fault", "comfortable", "ttc_ok", "arrived")
+              "max_abs_lat_accel_mps2", "cars_passed")
+EVENTS = ("crashed", "crashed_at_fault", "comfortable", "ttc_ok", "arrived", "crashed_head_on",
+          "overtook")
 COLUMNS = ("controller", "baseline", "env", "density", "params", "metric", "test", "n",
            "mean_diff", "ci_low", "ci_high", "p_value", "only_controller", "only_baseline")
 

@@ -121,7 +121,7 @@ class APFController:
             raise ObservationError(
                 f"the controller needs ContinuousAction, got {type(action).__name__}; "
                 f"{HOW_TO_CONFIGURE}")
-        self.tracker = LaneTracker(core.road.network)
+        self.tracker = LaneTracker(core.road.network, route.goal_lane(core))
         self.route = route.plan(core)
         self.longitudinal, self.lateral = action.longitudinal, action.lateral
         self.accel_range = action.acceleration_range
@@ -182,7 +182,7 @@ class APFController:
         road = self.tracker.road_now
         result = None
         if road is not None and road.straight is not None and readable:
-            result = step.straight_step(obs, road.straight, self.config, self.state,
+            result = step.straight_step(obs, road.straight, road.roles, self.config, self.state,
                                         *self._records)
         if result is not None and result.lane >= 0:
             self.tracker.stay_on(result.lane)
@@ -216,7 +216,8 @@ class APFController:
         lane_scene = step.LaneScene(
             scene.ego_sd, scene.ego_v, scene.obs_sd, scene.obs_v, scene.lane_d, scene.current,
             scene.lane_width_m, scene.speed_limit_mps, scene.heading,
-            scene.lane.heading_at(s_ahead), scene.speed)
+            scene.lane.heading_at(s_ahead), scene.speed, scene.lane_roles,
+            float(scene.lane.length - scene.ego_sd[0]))
         result = step.control_step(lane_scene, self.config, self.state, *self._records)
         return Decision(result.accel_mps2, result.steering_rad, result.target, self.shape,
                         self.params.field, scene)

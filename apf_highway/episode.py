@@ -66,7 +66,7 @@ def drive(env, driver, obs, on_frame: Callable | None = None) -> EpisodeMetrics:
     driver.reset(env)
     core = env.unwrapped
     recorder = MetricsRecorder(1.0 / core.config["policy_frequency"], route.plan(core),
-                               getattr(core, "has_arrived", None))
+                               route.arrival_test(core))
     if on_frame:
         on_frame(env, driver)
     done = False

@@ -26,11 +26,13 @@ EPISODE_COLUMNS = ("controller", "env", "seed", "density", "params", "crashed", 
                    "speed_limit_ok", "min_lon_accel_mps2", "max_lon_accel_mps2",
                    "max_abs_lat_accel_mps2", "max_abs_yaw_rate_radps",
                    "max_abs_yaw_accel_radps2", "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3",
-                   "comfortable", "arrived", "route_progress_m")
+                   "comfortable", "arrived", "route_progress_m", "crashed_head_on",
+                   "cars_passed", "overtook")
 FLAGS = ("crashed", "offroad", "crashed_at_fault", "ttc_ok", "speed_limit_ok", "comfortable",
-         "arrived")
+         "arrived", "crashed_head_on", "overtook")
 RATES = {"at_fault": "crashed_at_fault", "comfortable": "comfortable", "ttc_ok": "ttc_ok",
-         "speed_limit_ok": "speed_limit_ok", "arrived": "arrived"}
+         "speed_limit_ok": "speed_limit_ok", "arrived": "arrived", "head_on": "crashed_head_on",
+         "overtook": "overtook"}
 """Summary rate columns (with Wilson intervals) -> the episode flag they count."""
 SUMMARY_COLUMNS = ("controller", "env", "density", "params", "episodes", "collision_rate",
                    "collision_ci_low", "collision_ci_high", "offroad_rate", "mean_speed_mps",
@@ -39,7 +41,7 @@ SUMMARY_COLUMNS = ("controller", "env", "density", "params", "episodes", "collis
                    *(f"{name}{part}" for name in RATES
                      for part in ("_rate", "_ci_low", "_ci_high")),
                    "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3", "min_ttc_projected_s",
-                   "route_progress_m")
+                   "route_progress_m", "cars_passed")
 
 
 def _file_mode() -> int:
@@ -132,6 +134,7 @@ def summarise(rows: list[dict]) -> list[dict]:
             "max_abs_jerk_mps3": _median(items, "max_abs_jerk_mps3"),
             "min_ttc_projected_s": _median(items, "min_ttc_projected_s"),
             "route_progress_m": _mean(items, "route_progress_m"),
+            "cars_passed": _mean(items, "cars_passed"),
         })
     return summary
 

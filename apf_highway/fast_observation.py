@@ -50,8 +50,9 @@ class FastKinematicObservation(KinematicObservation):
         return obs.astype(self.space().dtype)
 
     def _answered_here(self) -> bool:
-        return (bool(self.env.road) and self.vehicles_count >= 2 and not self.normalize and self.order == "sorted"
-                and not self.observe_intentions and set(self.features) <= set(_FEATURES))
+        return (bool(self.env.road) and self.vehicles_count >= 2 and not self.normalize
+                and self.order == "sorted" and not self.observe_intentions
+                and set(self.features) <= set(_FEATURES))
 
 
 _FEATURES = ("presence", "x", "y", "vx", "vy", "heading", "cos_h", "sin_h")

@@ -23,7 +23,16 @@ from apf_highway.errors import UsageError
 from apf_highway.scene import FEATURES
 
 ENVS = ("highway-v0", "highway-fast-v0", "merge-v0", "roundabout-v0", "racetrack-v0",
-        "intersection-v0")
+        "intersection-v0", "exit-v0", "two-way-v0")
+ROAD_END_MARGIN_M = 10.0
+"""two-way-v0's episode ends when the ego is this close to its road's end [m]."""
+TWO_WAY_PERCEPTION_M = 800.0
+"""two-way-v0's observation range [m]: its whole road. highway-env observes cars within 200 m
+(`PERCEPTION_DISTANCE`), 4 s at the 50 m/s an oncoming car closes at, too short to judge an
+overtake that takes 7-10 s; the controller needs to see the oncoming car first."""
+TWO_WAY_DURATION_S = 40.0
+"""two-way-v0's episode length when no `duration` is given [s] (its config has none; 40 s is
+highway-v0's own)."""
 OBSERVED_VEHICLES = 15
 
 
@@ -183,6 +192,9 @@ def _env_subclass(env_id: str, fast_sim: bool) -> type:
     members = {"_rewards": _rewards, "_reward": _reward}
     if "_spawn_vehicle" in vars(base) and "step" in vars(base):
         members.update(_spawning_at_own_rate(base))
+    if base.__name__ == "TwoWayEnv":
+        members.update(_is_truncated=_truncated_at_duration_or_road_end,
+                       PERCEPTION_DISTANCE=TWO_WAY_PERCEPTION_M)
     if fast_sim:
         from apf_highway import fast_observation, fast_road
 
@@ -223,20 +235,41 @@ def _spawning_at_own_rate(base: type) -> dict:
     return {"step": step, "_spawn_vehicle": _spawn_vehicle}
 
 
+def _truncated_at_duration_or_road_end(self) -> bool:
+    """two-way-v0 (highway-env 1.12.1) never truncates and has no `duration`, and its road is
+    800 m long: the episode ends at `duration` when given (`make_env`'s duration_s), else after
+    `TWO_WAY_DURATION_S`, or when the ego comes within `ROAD_END_MARGIN_M` of its road's end."""
+    ego = self.vehicle
+    lane = self.road.network.get_lane(ego.lane_index)
+    s = lane.local_coordinates(ego.position)[0]
+    along = math.cos(ego.heading - lane.heading_at(s)) > 0  # else a lane of the other way
+    left = lane.length - s if along else s
+    duration = self.config.get("duration", TWO_WAY_DURATION_S)
+    return self.time >= duration or left <= ROAD_END_MARGIN_M
+
+
 def simulation_frequency(env_id: str) -> int:
     """Simulation frequency of `env_id` [Hz]: the policy and video frame rate by default."""
     return int(default_config(env_id)["simulation_frequency"])
+
+
+OWN_SETUPS = {"ExitEnv": {"route_to": "exit"}, "TwoWayEnv": {"lane_change": False}}
+"""highway-env's own set-up of the reference driver by env class, beyond a destination: the
+node to route to (exit-v0's exit road), whether it changes lanes (two-way-v0's own cars do not)."""
 
 
 class IDMReference:
     """highway-env's IDMVehicle (IDM + MOBIL) drives the ego from the same start state.
 
     The action returned is ignored by the IDM vehicle. On an env with a destination
-    (`route.destination`: roundabout-v0, intersection-v0) it gets highway-env's own set-up for
-    that env's ego: the route to the destination, and the target speed of the env's own action
+    (`route.destination`: roundabout-v0, intersection-v0) or a set-up of its own
+    (`OWN_SETUPS`: exit-v0, two-way-v0) it gets highway-env's own set-up for that env's ego: the
+    route to the destination (exit-v0: to its exit), no lane changes where the env's own cars
+    make none (two-way-v0: it never overtakes), and the target speed of the env's own action
     nearest the ego's start speed (`own_target_speed`: 8 m/s on roundabout-v0, 9 m/s on
-    intersection-v0). Elsewhere its target speed is the controller's desired speed
-    (`target_speed_mps`), so both drivers pursue the same goal.
+    intersection-v0, 24 m/s on exit-v0, the start speed of 30 m/s on two-way-v0). Elsewhere its
+    target speed is the controller's desired speed (`target_speed_mps`), so both drivers pursue
+    the same goal.
     """
 
     name = "idm-mobil"
@@ -248,10 +281,14 @@ class IDMReference:
     def reset(self, env) -> None:
         core = env.unwrapped
         old = core.vehicle
-        goal = route.destination(core)
-        target = self.target_speed_mps if goal is None else own_target_speed(core, old.speed)
+        setup = next((OWN_SETUPS[c.__name__] for c in type(core).__mro__
+                      if c.__name__ in OWN_SETUPS), {})
+        goal = route.destination(core) or setup.get("route_to")
+        own = goal is not None or bool(setup)
+        target = own_target_speed(core, old.speed) if own else self.target_speed_mps
         ego = IDMVehicle(core.road, old.position, heading=old.heading, speed=old.speed,
-                         target_speed=target)
+                         target_speed=target,
+                         enable_lane_change=setup.get("lane_change", True))
         if goal is not None:
             ego.plan_route_to(goal)
         core.road.vehicles[core.road.vehicles.index(old)] = ego
@@ -275,19 +312,23 @@ def own_target_speed(core, speed_mps: float) -> float:
 def staged_scene(env_id: str, ego: tuple[int, float, float],
                  cars: list[tuple[int, float, float]], cut_in: dict | None = None,
                  duration_s: float = 15.0, render: bool = False):
-    """A hand-built scene for behaviour checks on a straight highway: (env, first observation).
+    """A hand-built scene for behaviour checks on a straight road (highway, exit-v0, two-way-v0):
+    (env, first observation). The env's own cars are removed.
 
-    ego: (lane id, s [m], speed [m/s]); cars: (lane id, s, speed) of IDM cars that keep their
-    lane and speed; cut_in: {car position in `cars`: target lane id} for cars that change lane.
+    ego: (lane id, s [m], speed [m/s]); cars: (lane, s, speed) of IDM cars that keep their
+    lane and speed, lane an id of the first road or a full lane index (two-way-v0's oncoming
+    lane ("b", "a", 0)); cut_in: {car position in `cars`: target lane id} for cars that change
+    lane.
     """
     env = make_env(env_id, duration_s=duration_s, vehicles_count=0, render=render)
     env.reset(seed=0)
     core = env.unwrapped
     road = core.road
+    road.vehicles = [core.vehicle]  # two-way-v0 places its own cars whatever the count
     (start, end) = next((a, b) for a, tos in road.network.graph.items() for b in tos)
 
     def lane(i):
-        return road.network.get_lane((start, end, i))
+        return road.network.get_lane(i if isinstance(i, tuple) else (start, end, i))
 
     lane_id, s, speed = ego
     _place(core.vehicle, lane(lane_id), s, speed)

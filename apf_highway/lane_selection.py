@@ -35,9 +35,17 @@ from typing import NamedTuple
 
 import numpy as np
 
+from apf_highway.fields import SHAPE_CODES
 from apf_highway.params import ControllerParams, FieldParams
 from apf_highway.scene import Scene
-from apf_highway.step import Neighbours, initial_state, neighbours, select_lane
+from apf_highway.step import (
+    ROLE_COLUMNS,
+    ROLE_GOAL_END_M,
+    Neighbours,
+    initial_state,
+    neighbours,
+    select_lane,
+)
 
 
 class LaneChoice(NamedTuple):
@@ -48,19 +56,22 @@ class LaneChoice(NamedTuple):
     speed_cap_mps: float = np.inf
 
 
-def lane_neighbours(scene: Scene, field: FieldParams) -> Neighbours:
+def lane_neighbours(scene: Scene, field: FieldParams,
+                    oncoming_mps: float = ControllerParams().oncoming_speed_mps) -> Neighbours:
     """`step.neighbours` of every lane of a scene."""
     return neighbours(scene.ego_sd[0], scene.lane_d, scene.obs_sd, scene.obs_v,
-                      scene.lane_width_m, field.values)
+                      scene.lane_width_m, field.values, oncoming_mps)
 
 
 class LaneSelector:
     """Keeps the target lane across policy steps (hysteresis, cooldown, abort): the selector
     fields of a `step.STATE_DTYPE` record, which `step.select_lane` reads and updates."""
 
-    def __init__(self, params: ControllerParams, field: FieldParams) -> None:
+    def __init__(self, params: ControllerParams, field: FieldParams,
+                 shape: str = "focal-relative") -> None:
         self.params = params
         self.field = field
+        self.shape = shape
         self.reset()
 
     def reset(self) -> None:
@@ -70,9 +81,18 @@ class LaneSelector:
                emergency: bool = False) -> LaneChoice:
         """`select_lane` for a scene at time t [s]: the lane to drive in and the gap-seeking
         speed cap."""
-        nb = lane_neighbours(scene, self.field)
+        nb = lane_neighbours(scene, self.field, self.params.oncoming_speed_mps)
         self.state[0]["t_s"] = t
-        target, cap = select_lane(self.state[0], scene.current, nb, float(scene.ego_v[0]),
-                                  np.asarray(lane_potential, dtype=float), emergency,
-                                  self.params.values)
+        roles = scene.lane_roles
+        if roles is None:
+            roles = np.zeros((len(scene.lane_d), ROLE_COLUMNS))
+            roles[:, ROLE_GOAL_END_M] = np.inf
+        v_max = min(self.params.v_des_mps, scene.speed_limit_mps)
+        target, cap = select_lane(self.state[0], scene.current, nb, float(scene.ego_v[0]), v_max,
+                                  np.asarray(lane_potential, dtype=float), emergency, roles,
+                                  float(scene.ego_sd[0]),
+                                  np.inf if scene.lane is None else float(
+                                      scene.lane.length - scene.ego_sd[0]),
+                                  SHAPE_CODES[self.shape],
+                                  self.field.values, self.params.values)
         return LaneChoice(int(target), float(cap))

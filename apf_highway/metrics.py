@@ -8,6 +8,7 @@ nuPlan's closed-loop metrics.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
@@ -55,6 +56,9 @@ class EpisodeMetrics:
     comfortable: bool
     arrived: bool
     route_progress_m: float
+    crashed_head_on: bool
+    cars_passed: int
+    overtook: bool
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -81,7 +85,9 @@ class MetricsRecorder:
         self.env_step_s: list[float] = []
         self.velocity: list[np.ndarray] = []
         self.heading: list[float] = []
-        self.crashed_at_fault = False
+        self.crashed_at_fault = self.crashed_head_on = False
+        self.ahead_ids: set[int] = set()  # same-direction cars seen ahead of the ego
+        self.passed_ids: set[int] = set()  # ... and later behind it
         self.min_ttc_projected = np.inf
         self.max_overspeed = 0.0
 
@@ -91,6 +97,9 @@ class MetricsRecorder:
         lane = ego.lane
         if ego.crashed and not self.crashed:
             self.crashed_at_fault = self._at_fault(core, ego, lane)
+            other = _crash_partner(core, ego)
+            self.crashed_head_on = other is not None and abs(
+                _wrap(other.heading - ego.heading)) > HEAD_ON_RAD
         self.crashed |= bool(ego.crashed)
         self.velocity.append(np.array(ego.velocity, dtype=float))
         self.heading.append(float(ego.heading))
@@ -116,6 +125,8 @@ class MetricsRecorder:
         """Route progress and arrival: the env's own `has_arrived` where it has one, else the
         ego on the route's last road (roundabout-v0: leaving the ring at the planned exit)."""
         if self.route is None:
+            if self.has_arrived is not None:  # exit-v0: the env's own success, no route
+                self.arrived |= bool(self.has_arrived(ego))
             return
         s, _ = self.route.coords(ego.position)
         if self.route_start_m is None:
@@ -143,6 +154,7 @@ class MetricsRecorder:
             rel = sd[1:] - sd[0]
             box = np.maximum(np.abs(rel) - [ego.LENGTH, ego.WIDTH], 0.0)
             self.min_gap = min(self.min_gap, float(np.hypot(box[:, 0], box[:, 1]).min()))
+            self._passing(ego, others, rel[:, 0])
         front, _ = core.road.neighbour_vehicles(ego, ego.lane_index)
         if front is not None:
             s_front, _ = lane.local_coordinates(front.position)
@@ -151,13 +163,23 @@ class MetricsRecorder:
             if closing > 1e-6:
                 self.min_ttc = min(self.min_ttc, max(gap, 0.0) / closing)
 
+    def _passing(self, ego, others, rel_s: np.ndarray) -> None:
+        """Cars passed: same-direction cars (heading within `HEAD_ON_RAD`) seen ahead of the
+        ego (along its lane) at one step and behind it at a later one."""
+        for other, ds in zip(others, rel_s, strict=True):
+            if abs(_wrap(other.heading - ego.heading)) > HEAD_ON_RAD:
+                continue
+            if ds > 0:
+                self.ahead_ids.add(id(other))
+            elif id(other) in self.ahead_ids:
+                self.passed_ids.add(id(other))
+
     @staticmethod
     def _at_fault(core, ego, lane) -> bool:
         """`safety.at_fault` against the nearest other car that crashed at this step."""
-        hit = [v for v in core.road.vehicles if v is not ego and getattr(v, "crashed", False)]
-        if not hit:  # an obstacle, or a car not in the road's list: the ego ran into it
+        other = _crash_partner(core, ego)
+        if other is None:  # an obstacle, or a car not in the road's list: the ego ran into it
             return True
-        other = min(hit, key=lambda v: np.linalg.norm(v.position - ego.position))
         s_ego, _ = lane.local_coordinates(ego.position)
         return safety.at_fault(ego.position, ego.heading, ego.velocity, other.position,
                                other.velocity, lane.heading_at(s_ego), ego.LENGTH, ego.WIDTH)
@@ -193,7 +215,28 @@ class MetricsRecorder:
             route_progress_m=float(self.route_max_m - self.route_start_m) if (
                 self.route is not None and self.route_start_m is not None) else float(
                 speeds.sum() * self.dt),
+            crashed_head_on=self.crashed_head_on,
+            cars_passed=len(self.passed_ids),
+            overtook=bool(self.passed_ids),
         )
+
+
+HEAD_ON_RAD = math.pi / 2
+"""A car whose heading differs from the ego's by more than this drives the other way [rad]."""
+
+
+def _wrap(angle: float) -> float:
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def _crash_partner(core, ego):
+    """The nearest other car of the road that is crashed (the ego's partner at its crash), or
+    None (an obstacle, or a car not in the road's list)."""
+    hit = [v for v in core.road.vehicles if v is not ego and getattr(v, "crashed", False)]
+    if not hit:
+        return None
+    return min(hit, key=lambda v: np.linalg.norm(v.position - ego.position))
 
 
 def _median_us(samples: list[float]) -> float:

@@ -180,6 +180,18 @@ class ControllerParams(_Validated):
         4.0, 0.0, 5.0, doc="jerk limit: braking is not held back once a stop short of a car "
                            "ahead needs more than this [m/s^2]")
     corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
+    oncoming_speed_mps: float = _p(
+        3.0, 0.0, doc="a car driving against the lane faster than this is oncoming: no leader, "
+                      "no braking for it; overtakes keep out of its field [m/s]")
+    overtake_return_s: float = _p(
+        2.5, 0.0, 30.0, doc="overtake: time to get back into the home lane after passing [s]")
+    overtake_end_margin_m: float = _p(
+        150.0, 0.0, 1e4, doc="overtake: over this far short of the end of the road [m]")
+    goal_change_time_s: float = _p(
+        10.0, 0.0, 60.0, doc="goal lane: a change towards it is urgent once the room left is "
+                            "under this time x speed per change left [s]")
+    goal_cooldown_s: float = _p(
+        1.0, 0.0, doc="goal lane: min time between urgent changes towards it [s]")
     route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
                                                     "and curves, this time x speed [s]")
     route_horizon_min_m: float = _p(25.0, 1.0, 300.0, doc="route: ... and at least this far [m]")

@@ -49,6 +49,26 @@ class Route:
         return s, d
 
 
+def goal_lane(core) -> tuple | None:
+    """The lane the env asks its ego to reach while driving its lanes (no route), or None:
+    exit-v0's exit lane, the extra lane of its road ("1", "2") that leads to the exit (its
+    `_is_success` is the ego on it, or on the exit road beyond)."""
+    if any(c.__name__ == "ExitEnv" for c in type(core).__mro__):
+        return ("1", "2", int(core.config["lanes_count"]))
+    return None
+
+
+def arrival_test(core):
+    """The env's own test that its ego has arrived, as a function of a vehicle, or None:
+    intersection-v0's `has_arrived(vehicle)`; exit-v0's `_is_success()` (it reads the env's
+    ego, which is the vehicle recorded)."""
+    if hasattr(core, "has_arrived"):
+        return core.has_arrived
+    if goal_lane(core) is not None:
+        return lambda _vehicle: core._is_success()
+    return None
+
+
 def destination(core) -> str | None:
     """The node highway-env routes its own ego to in this env, or None (no destination: the
     ego drives straight on)."""

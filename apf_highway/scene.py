@@ -17,6 +17,10 @@ import numpy as np
 from apf_highway.lane_frame import to_lane_frame
 from apf_highway.step import (
     PRESENCE_MIN,
+    ROLE_COLUMNS,
+    ROLE_GOAL_CHANGES,
+    ROLE_GOAL_END_M,
+    ROLE_ONCOMING,
     VEHICLE_LENGTH_M,
     perceive_straight,
     straight_coords,
@@ -41,7 +45,8 @@ class Scene:
     lanes: lane indexes of the ego's road, lane_d: (k,) their centres' offsets d [m].
     current: position of the ego's lane in `lanes`; lane_width_m: the ego lane's width [m].
     heading: ego heading [rad]; speed: ego speed [m/s]; position: ego world position [m];
-    speed_limit_mps: the ego lane's speed limit (inf when it has none).
+    speed_limit_mps: the ego lane's speed limit (inf when it has none); lane_roles: (k,
+    `step.ROLE_COLUMNS`) each lane's roles (oncoming traffic, the way to a goal lane).
     """
 
     ego_sd: np.ndarray
@@ -57,6 +62,7 @@ class Scene:
     speed: float
     position: np.ndarray
     speed_limit_mps: float = float("inf")
+    lane_roles: np.ndarray | None = None
 
 
 def read_observation(obs: np.ndarray, features: tuple[str, ...] = FEATURES
@@ -88,24 +94,60 @@ class Road(NamedTuple):
     straight: for a road of straight lanes, a (k, 9) table, one row per lane: start point [m],
     unit direction, unit lateral vector (two columns each), length [m], width [m], speed limit
     [m/s] (inf for none) (what `perceive_straight` reads); None when a lane of the road is
-    curved.
+    curved. roles: a (k, `step.ROLE_COLUMNS`) table of each lane's roles (`lane_roles`).
     """
 
     lanes: tuple
     objects: tuple
     straight: np.ndarray | None
+    roles: np.ndarray
 
 
 # The columns of `Road.straight` are `step`'s START_X ... SPEED_LIMIT (the compiled step reads
 # them); the table is built in `LaneTracker.road` in that order.
 
 
+def lane_roles(network, lanes: tuple, goal: tuple | None = None) -> np.ndarray:
+    """Each lane's roles, a (k, `step.ROLE_COLUMNS`) table (see `step.ROLE_ONCOMING`):
+
+    - oncoming: a lane of the reverse road lies on the lane (its ends swapped, within
+      `SAME_POINT_M`): two-way-v0's left lane, which the oncoming traffic drives;
+    - the way to `goal` (a lane index, exit-v0's exit lane), when the goal lane lies beside this
+      road and does not end behind it: the signed number of lane changes to it (its lateral
+      offset in lane widths) and the arc length on each lane where the goal lane ends.
+    """
+    roles = np.zeros((len(lanes), ROLE_COLUMNS))
+    roles[:, ROLE_GOAL_END_M] = np.inf
+    for k, index in enumerate(lanes):
+        lane = network.get_lane(index)
+        start, end = lane.position(0.0, 0.0), lane.position(lane.length, 0.0)
+        for reverse in network.graph.get(index[1], {}).get(index[0], []):
+            if (np.linalg.norm(reverse.position(0.0, 0.0) - end) < SAME_POINT_M and np.linalg.norm(
+                    reverse.position(reverse.length, 0.0) - start) < SAME_POINT_M):
+                roles[k, ROLE_ONCOMING] = 1.0
+        if goal is None:
+            continue
+        goal_lane = network.get_lane(goal)
+        end_s = lane.local_coordinates(goal_lane.position(goal_lane.length, 0.0))[0]
+        lateral = goal_lane.local_coordinates(lane.position(min(end_s, lane.length), 0.0))[1]
+        if end_s > 0:
+            roles[k, ROLE_GOAL_CHANGES] = round(-lateral / goal_lane.width)
+            roles[k, ROLE_GOAL_END_M] = end_s
+    return roles
+
+
+SAME_POINT_M = 0.5
+"""Two lane ends this close are the same point [m]."""
+
+
 class LaneTracker:
     """Finds the ego's lane cheaply: among the lanes of the road it was on, else the whole
-    network (highway-env's `get_closest_lane_index`). One per episode."""
+    network (highway-env's `get_closest_lane_index`). One per episode. goal: a lane index the
+    ego is bound for (exit-v0's exit lane), or None."""
 
-    def __init__(self, network) -> None:
+    def __init__(self, network, goal: tuple | None = None) -> None:
         self.network = network
+        self.goal = goal
         self.index = None  # the lane the ego was last found on (highway-env lane index)
         self.road_now: Road | None = None  # the road of `index`
         self._roads: dict = {}
@@ -138,7 +180,8 @@ class LaneTracker:
                 straight = np.array([[*o.start, *o.direction, *o.direction_lateral, o.length,
                                       o.width, o.speed_limit or np.inf] for o in objects],
                                     dtype=np.float64)
-            self._roads[key] = Road(lanes, objects, straight)
+            self._roads[key] = Road(lanes, objects, straight,
+                                    lane_roles(self.network, lanes, self.goal))
         return self._roads[key]
 
     @staticmethod
@@ -184,4 +227,5 @@ def _scene(road: Road, current: int, lane_d, ego_sd, ego_v, obs_sd, obs_v, posit
         ego_sd=ego_sd, ego_v=ego_v, obs_sd=obs_sd, obs_v=obs_v, lanes=road.lanes, lane_d=lane_d,
         current=current, lane_width_m=float(lane.width_at(ego_sd[0])), lane=lane,
         heading=heading, speed=speed, position=position,
-        speed_limit_mps=float(lane.speed_limit) if lane.speed_limit else float("inf"))
+        speed_limit_mps=float(lane.speed_limit) if lane.speed_limit else float("inf"),
+        lane_roles=road.roles)

@@ -66,6 +66,14 @@ BAD_EGO_ROW = -2
 # Columns of a road table (`scene.Road.straight`): one row per lane of a straight road.
 START_X, START_Y, DIR_X, DIR_Y, LAT_X, LAT_Y, LENGTH, WIDTH, SPEED_LIMIT = range(9)
 
+# Columns of a lane-roles table (`scene.Road.roles`): one row per lane of a road: 1.0 where the
+# lane also carries oncoming traffic (a lane of the reverse road lies on it; two-way-v0), else 0;
+# the signed number of lane changes to the goal lane (towards higher lane positions when
+# positive; 0 on the goal lane or without a goal); the arc length on the lane by which the goal
+# lane must be reached [m] (inf without a goal: exit-v0's exit lane ends there).
+ROLE_ONCOMING, ROLE_GOAL_CHANGES, ROLE_GOAL_END_M = range(3)
+ROLE_COLUMNS = 3
+
 # Columns of a path table (`route.Route.table`): one row per sample along a route: position [m],
 # heading [rad], arc length [m], lane width [m], speed limit [m/s] (inf for none), curvature
 # [1/m], arc length where the sample's lane begins on the path [m].
@@ -111,7 +119,8 @@ class LaneScene(NamedTuple):
     each lane centre's offset from the ego lane's [m]; current: the ego's lane (position in the
     road's lanes); lane_width_m, speed_limit_mps (inf for none) of the ego's lane; heading_rad:
     the ego's; lane_heading_ahead_rad: the ego lane's `tau_pursuit_s` ahead; speed_mps: the
-    ego's speed.
+    ego's speed; lane_roles: (k, `ROLE_COLUMNS`) each lane's roles (`ROLE_ONCOMING` ...);
+    room_ahead_m: how far the ego's lane goes on ahead of it [m].
     """
 
     ego_sd: np.ndarray
@@ -125,6 +134,8 @@ class LaneScene(NamedTuple):
     heading_rad: float
     lane_heading_ahead_rad: float
     speed_mps: float
+    lane_roles: np.ndarray
+    room_ahead_m: float
 
 
 class StepResult(NamedTuple):
@@ -139,12 +150,16 @@ class StepResult(NamedTuple):
 
 class Neighbours(NamedTuple):
     """Closest cars ahead and behind in each candidate lane, arrays of shape (k,): bumper gaps
-    [m] (inf when there is none) and speeds along s [m/s] (inf ahead, 0 behind when none)."""
+    [m] (inf when there is none) and speeds along s [m/s] (inf ahead, 0 behind when none); and
+    the closest oncoming car ahead (one driving against the lane, `oncoming_speed_mps`), which
+    the four others leave out: its bumper gap (inf for none) and speed (< 0; 0 for none)."""
 
     gap_front: np.ndarray
     v_front: np.ndarray
     gap_rear: np.ndarray
     v_rear: np.ndarray
+    gap_oncoming: np.ndarray
+    v_oncoming: np.ndarray
 
 
 def _jit(func):
@@ -371,10 +386,13 @@ def path_terms(ego_sd, v_s, obs_sd, obs_v, eta, d_target, fp, cp):
     need = the deceleration [m/s^2, <= 0] that stops the ego `brake_gap_min_m` short of every
     in-path car ahead it closes on (`braking_need`), 0 when there is none; stop = the largest
     `worst_case_need` [m/s^2, >= 0] over the in-path cars ahead (0 with none, or when
-    `worst_case_following` is off).
+    `worst_case_following` is off). Oncoming cars (`oncoming_speed_mps`) ask nothing: the lane
+    selection keeps the ego out of their way (`overtake_clear`).
     """
     push = need = stop = 0.0
     for i in range(obs_sd.shape[0]):
+        if obs_v[i, 0] < -cp.oncoming_speed_mps:
+            continue  # oncoming: braking does not avoid it, the lane selection does
         rs = ego_sd[0] - obs_sd[i, 0]
         gap_here = abs(ego_sd[1] - obs_sd[i, 1]) - fp.width_m
         gap_target = abs(obs_sd[i, 1] - d_target) - fp.width_m
@@ -405,26 +423,33 @@ def worst_case_need(v_mps, v_leader_mps, room_m, leader_brake_mps2):
 
 # --- lane selection (the policy in words: `lane_selection`) -----------------------------------
 @_jit
-def neighbours(s_ego, lane_d, obs_sd, obs_v, lane_width, fp):
+def neighbours(s_ego, lane_d, obs_sd, obs_v, lane_width, fp, oncoming_mps=np.inf):
     """Leader and follower in each lane centred at lane_d (k,) [m], lanes `lane_width` [m] wide:
     a car counts for every lane its footprint overlaps (so a car straddling two lanes blocks
-    both); gaps are bumper gaps (centre distance less the car length)."""
+    both); gaps are bumper gaps (centre distance less the car length). A car driving against
+    the lanes faster than `oncoming_mps` [m/s] (v_s < -oncoming_mps) is no leader or follower: it
+    counts as the lane's oncoming car when it is the nearest one ahead."""
     half_overlap = (lane_width + fp.width_m) / 2
     k = lane_d.shape[0]
     gap_front, v_front = np.full(k, np.inf), np.full(k, np.inf)
     gap_rear, v_rear = np.full(k, np.inf), np.zeros(k)
+    gap_oncoming, v_oncoming = np.full(k, np.inf), np.zeros(k)
     for j in range(k):
-        best_front = best_rear = np.inf
+        best_front = best_rear = best_oncoming = np.inf
         for i in range(obs_sd.shape[0]):
             if abs(obs_sd[i, 1] - lane_d[j]) >= half_overlap:
                 continue
             ds = obs_sd[i, 0] - s_ego
-            if 0 <= ds < best_front:
+            if obs_v[i, 0] < -oncoming_mps:
+                if 0 <= ds < best_oncoming:
+                    best_oncoming, v_oncoming[j] = ds, obs_v[i, 0]
+            elif 0 <= ds < best_front:
                 best_front, v_front[j] = ds, obs_v[i, 0]
             elif ds < 0 and -ds < best_rear:
                 best_rear, v_rear[j] = -ds, obs_v[i, 0]
         gap_front[j], gap_rear[j] = best_front - fp.length_m, best_rear - fp.length_m
-    return Neighbours(gap_front, v_front, gap_rear, v_rear)
+        gap_oncoming[j] = best_oncoming - fp.length_m
+    return Neighbours(gap_front, v_front, gap_rear, v_rear, gap_oncoming, v_oncoming)
 
 
 @_jit
@@ -535,15 +560,120 @@ def seek_speed(nb, k, v_ego, cp):
 
 
 @_jit
-def select_lane(st, current, nb, v_ego, lane_potential, emergency, cp):
-    """The lane to drive in (position) and the gap-seeking speed cap [m/s]; updates the selector
+def pass_time(gain_m, dv0_mps, dv_max_mps, accel_mps2):
+    """Time [s] to gain `gain_m` [m] on a car when the speed difference starts at `dv0_mps` and
+    grows at `accel_mps2` up to `dv_max_mps` [m/s] (> 0); 0 for no gain to make."""
+    if gain_m <= 0:
+        return 0.0
+    dv0 = min(dv0_mps, dv_max_mps)
+    t1 = (dv_max_mps - dv0) / accel_mps2 if accel_mps2 > 0 else np.inf
+    x1 = dv0 * t1 + accel_mps2 * t1 * t1 / 2 if math.isfinite(t1) else np.inf
+    if x1 >= gain_m:
+        return (-dv0 + math.sqrt(dv0 * dv0 + 2 * accel_mps2 * gain_m)) / accel_mps2
+    return t1 + (gain_m - x1) / dv_max_mps
+
+
+@_jit
+def overtake_clear(nb, home, j, v_ego, v_max, room, shape, fp, cp, entering=True):
+    """Whether an overtake in lane j (one that carries oncoming traffic) can be finished, back
+    in lane `home`, outside the field of lane j's oncoming car.
+
+    The time it needs: to gain, on the car to pass, its gap, both car lengths and the rear gap a
+    return asks (`safe_gap_min_m` + `safe_gap_rear_s` x its speed), at the passing speed v_max
+    [m/s] (the desired speed within the speed limit, reached at `a_max_mps2`), then
+    `overtake_return_s` to get back. When home's gap ahead already leaves room for a return, the
+    car to pass is the one behind in home (the gain is what its rear gap lacks). No overtake is
+    clear that would pass at less than `lane_gain_mps` above the car's speed (`entering`), or,
+    under way, at no more than it; nor one that is not over `overtake_end_margin_m` short of the
+    end of the road, `room` [m] ahead (two-way-v0's cars turn back into the oncoming lane there,
+    unseen until they do). Where the ego and the oncoming car will be then (both at constant
+    speed), the ego must be outside that car's field, shaped by the shape's velocities then (the
+    relative one, 20 + 15 m/s, for `focal-relative`): eta >= 1 on the bumper gap left.
+    """
+    v_pass = max(v_ego, v_max)
+    front_asked = cp.safe_gap_min_m + cp.safe_gap_front_s * v_pass
+    if nb.gap_front[home] >= front_asked or not math.isfinite(nb.gap_front[home]):
+        v_car = nb.v_rear[home]  # a slot ahead: only the car behind must fall back
+        gain = cp.safe_gap_min_m + cp.safe_gap_rear_s * max(v_car, 0.0) - nb.gap_rear[home]
+    else:
+        v_car = nb.v_front[home]
+        gain = (nb.gap_front[home] + 2 * fp.length_m + cp.safe_gap_min_m
+                + cp.safe_gap_rear_s * max(v_car, 0.0))
+    if gain > 0 and v_pass - v_car <= (cp.lane_gain_mps if entering else 0.0):
+        return False  # never gets past it, or hardly
+    t_pass = pass_time(gain, v_ego - v_car, v_pass - v_car, cp.a_max_mps2)
+    travel = (v_car * t_pass + gain if gain > 0 else v_ego * t_pass) + (
+        v_pass * cp.overtake_return_s)
+    if travel > room - cp.overtake_end_margin_m:
+        return False
+    gap_on = nb.gap_oncoming[j]
+    if not math.isfinite(gap_on):
+        return True
+    v_on = nb.v_oncoming[j]
+    left = gap_on - travel + v_on * (t_pass + cp.overtake_return_s)  # v_on < 0
+    if left <= 0:
+        return False
+    geo = one_geometry(shape, v_on, 0.0, v_pass, 0.0, fp)
+    buffer_s = fp.buffer_s_m + fp.buffer_headway_s * v_pass
+    eta = gap_eta(-(left + fp.length_m), 0.0, fp.length_m, fp.width_m, geo, buffer_s, fp)[0]
+    return eta >= 1.0
+
+
+@_jit
+def home_lane(roles, current):
+    """The lane beside `current` that carries no oncoming traffic (the lower position first),
+    or `NO_LANE`."""
+    for side in (current - 1, current + 1):
+        if 0 <= side < roles.shape[0] and roles[side, ROLE_ONCOMING] <= 0:
+            return side
+    return NO_LANE
+
+
+@_jit
+def goal_state(roles, current, s_ego, v_ego, cp):
+    """(direction, urgent) towards the goal lane: direction +1 / -1 (the side it lies on), 0 on
+    it or without a goal; urgent when the room left to reach it is shorter than the lane
+    changes left x `goal_change_time_s` at the ego's speed (at least `MIN_STEER_SPEED_MPS`)."""
+    changes = roles[current, ROLE_GOAL_CHANGES]
+    room = roles[current, ROLE_GOAL_END_M] - s_ego
+    if not (math.isfinite(room) and room > 0) or changes == 0:
+        return 0, False
+    direction = 1 if changes > 0 else -1
+    per_change = max(v_ego, MIN_STEER_SPEED_MPS) * cp.goal_change_time_s
+    return direction, room < abs(changes) * per_change
+
+
+@_jit
+def has_goal(roles, current, s_ego):
+    """The ego is on its way to a goal lane (the goal's end is still ahead)."""
+    room = roles[current, ROLE_GOAL_END_M] - s_ego
+    return math.isfinite(room) and room > 0
+
+
+@_jit
+def select_lane(st, current, nb, v_ego, v_max, lane_potential, emergency, roles, s_ego, room,
+                shape, fp, cp):
+    """The lane to drive in (position) and a speed cap [m/s] (inf for none); updates the selector
     fields of the state record `st` (its `t_s` is the time now).
 
-    current: the ego's lane; lane_potential: (k,) U at each lane centre beside the ego;
+    current: the ego's lane; v_max: the speed it may drive (the desired speed within the speed
+    limit) [m/s]; lane_potential: (k,) U at each lane centre beside the ego;
     emergency: braking at the limit cannot stop the ego short of the car ahead; then the neighbour
     lane with the most room ahead among those safe for a change under way is taken at once (no
     cooldown). A stored lane beyond this road's lanes (a new road segment) falls back to the
-    ego's lane.
+    ego's lane. roles: (k, `ROLE_COLUMNS`) lane roles, s_ego: the ego's arc length [m] (for the
+    goal's room), room: how far its road goes on [m]; shape, fp: the field that judges an
+    overtake (`overtake_clear`).
+
+    Oncoming lanes (two-way-v0): one is entered only when `overtake_clear`; in it, the ego goes
+    back to its home lane as soon as that is safe (no cooldown), and while it is not, drops back
+    behind home's car (capped `seek_dv_mps` below it) once the overtake is no longer clear. An
+    overtake that is no longer clear is aborted as soon as a change under way could go home
+    (`lane_checks` committed: no front time gap).
+    A goal lane (exit-v0): the ego never changes away from it; once `goal_state` is urgent it
+    changes towards it whenever that is safe for a change under way (`lane_checks` committed:
+    the gaps and closing speeds, no front time gap; after `goal_cooldown_s`), and drops back
+    into the gap behind the goal side's car (`seek_speed`) while it is not.
     """
     k = nb.gap_front.shape[0]
     t = st.t_s
@@ -551,24 +681,59 @@ def select_lane(st, current, nb, v_ego, lane_potential, emergency, cp):
     if not 0 <= target < k:  # first step, or a road with fewer lanes
         target, origin = current, (origin if origin < k else NO_LANE)
     if target != current:  # a change under way: keep it while safe, else abort
-        if not is_safe(nb, v_ego, cp, True)[target] and origin >= 0:
-            target, origin = origin, NO_LANE
+        unsafe = not is_safe(nb, v_ego, cp, True)[target]
+        if roles[target, ROLE_ONCOMING] > 0 and roles[current, ROLE_ONCOMING] <= 0:
+            unsafe = unsafe or not overtake_clear(nb, current, target, v_ego, v_max, room,
+                                                  shape, fp, cp)
+        if unsafe and origin >= 0 and roles[origin, ROLE_ONCOMING] <= 0:  # never back into
+            target, origin = origin, NO_LANE                                 # oncoming traffic
         st.target, st.origin = target, origin
         return target, np.inf
     st.target, st.origin = target, NO_LANE
     left, right = target - 1, target + 1
+    if roles[current, ROLE_ONCOMING] > 0:  # overtaking: back home as soon as it is safe
+        home = home_lane(roles, current)
+        if home >= 0 and cp.lane_change:
+            if is_safe(nb, v_ego, cp, False)[home]:
+                return _change(st, current, home), np.inf
+            if overtake_clear(nb, home, current, v_ego, v_max, room, shape, fp, cp,
+                              False):
+                return target, np.inf
+            if is_safe(nb, v_ego, cp, True)[home]:  # aborting: as a change under way
+                return _change(st, current, home), np.inf
+            if math.isfinite(nb.gap_front[home]):
+                return target, max(nb.v_front[home] - cp.seek_dv_mps, 0.0)
+            return target, np.inf
     if emergency and cp.lane_change and cp.emergency_lane_change:
         escape = is_safe(nb, v_ego, cp, True)  # each asks less than b_safe of the brakes
         best = NO_LANE
         for side in (left, right):
             if 0 <= side < k and escape[side] and (
+                    roles[side, ROLE_ONCOMING] <= 0 or overtake_clear(
+                        nb, current, side, v_ego, v_max, room, shape, fp, cp)) and (
                     best < 0 or nb.gap_front[side] > nb.gap_front[best]):
                 best = side
         if best >= 0:
             return _change(st, current, best), np.inf
-    if not cp.lane_change or t - st.last_change_t_s < cp.lane_change_cooldown_s:
+    direction, urgent = goal_state(roles, current, s_ego, v_ego, cp)
+    cooldown = cp.goal_cooldown_s if urgent else cp.lane_change_cooldown_s
+    if not cp.lane_change or t - st.last_change_t_s < cooldown:
         return target, np.inf
     safe = is_safe(nb, v_ego, cp, False)
+    for side in (left, right):
+        if 0 <= side < k and roles[side, ROLE_ONCOMING] > 0 and safe[side]:
+            safe[side] = overtake_clear(nb, current, side, v_ego, v_max, room, shape, fp, cp)
+    if urgent:  # judged as a change under way: the ego's braking restores the front gap
+        goal_side = current + direction
+        if 0 <= goal_side < k:
+            if is_safe(nb, v_ego, cp, True)[goal_side]:
+                return _change(st, current, goal_side), np.inf
+            return target, seek_speed(nb, goal_side, v_ego, cp)
+    if has_goal(roles, current, s_ego):  # never away from the goal lane
+        if direction >= 0:
+            left = NO_LANE
+        if direction <= 0:
+            right = NO_LANE
     value = free_speed(nb, cp.v_des_mps, cp)
     if cp.gap_seek:
         value = route_value(value, target, cp.lane_gain_mps)
@@ -748,13 +913,16 @@ def control_step(scene, config, state, field, road, controller):
                                                 scene.obs_sd, scene.obs_v, fp)
     push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
                                   lane_d[current], fp, cp)
-    nb = neighbours(ego_sd[0], lane_d, scene.obs_sd, scene.obs_v, scene.lane_width_m, fp)
-    target, speed_cap = select_lane(st, current, nb, ego_v[0], lane_potential,
-                                    need < -cp.b_max_mps2, cp)
+    nb = neighbours(ego_sd[0], lane_d, scene.obs_sd, scene.obs_v, scene.lane_width_m, fp,
+                    cp.oncoming_speed_mps)
+    v_max = min(cp.v_des_mps, scene.speed_limit_mps)
+    target, speed_cap = select_lane(st, current, nb, ego_v[0], v_max, lane_potential,
+                                    need < -cp.b_max_mps2, scene.lane_roles, ego_sd[0],
+                                    scene.room_ahead_m, cf.shape, fp, cp)
     if target != current:
         push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
                                       lane_d[target], fp, cp)
-    v_des = min(cp.v_des_mps, scene.speed_limit_mps, speed_cap)
+    v_des = min(v_max, speed_cap)
     accel = longitudinal(ego_v[0], v_des, push, need, stop, st.accel_mps2, cf.dt_s, rp, cp)
     st.accel_mps2 = accel
     half_width = scene.lane_width_m / 2
@@ -768,8 +936,9 @@ def control_step(scene, config, state, field, road, controller):
 
 
 @_jit
-def straight_step(obs, table, config, state, field, road, controller):
-    """The whole policy step on a straight road table: `perceive_straight`, then `control_step`.
+def straight_step(obs, table, roles, config, state, field, road, controller):
+    """The whole policy step on a straight road table and its lane roles (`ROLE_COLUMNS`):
+    `perceive_straight`, then `control_step`.
     Returns a `StepResult` whose lane is `OFF_ROAD` when the ego is no longer on this road
     lengthwise, `BAD_EGO_ROW` when the ego row of `obs` is absent or not finite (then the state
     is untouched and the caller takes the checked Python path)."""
@@ -781,7 +950,8 @@ def straight_step(obs, table, config, state, field, road, controller):
         return StepResult(OFF_ROAD, 0.0, 0.0, NO_LANE)
     scene = LaneScene(ego_sd, ego_v, obs_sd, obs_v, lane_d, lane, table[lane, WIDTH],
                       table[lane, SPEED_LIMIT], heading,
-                      math.atan2(table[lane, DIR_Y], table[lane, DIR_X]), speed)
+                      math.atan2(table[lane, DIR_Y], table[lane, DIR_X]), speed, roles,
+                      table[lane, LENGTH] - ego_sd[0])
     return control_step(scene, config, state, field, road, controller)
 
 

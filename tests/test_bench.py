@@ -65,7 +65,8 @@ def _fake_metrics(seed: int) -> EpisodeMetrics:
                           max_abs_yaw_rate_radps=0.1, max_abs_yaw_accel_radps2=0.1,
                           max_abs_lon_jerk_mps3=2.0, max_abs_jerk_mps3=3.0,
                           comfortable=seed % 2 == 0, arrived=seed % 3 != 0,
-                          route_progress_m=200.0 + seed)
+                          route_progress_m=200.0 + seed, crashed_head_on=False,
+                          cars_passed=seed % 4, overtook=seed % 4 > 0)
 
 
 def test_resume_skips_done_and_retries_failed(tmp_path, monkeypatch):

@@ -164,7 +164,8 @@ def test_lane_safety_and_free_speed_by_hand():
     nb = Neighbours(gap_front=np.array([inf, 12.0, 12.0, 60.0]),
                     v_front=np.array([inf, 25.0, 10.0, 20.0]),
                     gap_rear=np.array([inf, inf, 30.0, 3.0]),
-                    v_rear=np.array([0.0, 0.0, 25.0, 25.0]))
+                    v_rear=np.array([0.0, 0.0, 25.0, 25.0]),
+                    gap_oncoming=np.full(4, inf), v_oncoming=np.zeros(4))
     # 4 m + 0.8 s ahead, 0.5 s behind, 3 m/s^2, 80 m horizon
     cp_off = ControllerParams(worst_case_following=False).values
     # lane 1: 12 m < 4 + 0.8 x 25; lane 2: closing 15 m/s on 8 m of room; lane 3: 3 m behind.

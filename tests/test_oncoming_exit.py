@@ -1,0 +1,159 @@
+"""Oncoming traffic (two-way-v0) and a goal lane (exit-v0): the lane roles, the overtake check,
+and staged scenes closed-loop."""
+
+import numpy as np
+import pytest
+
+from apf_highway import step
+from apf_highway.controller import APFController
+from apf_highway.episode import drive
+from apf_highway.fields import SHAPE_CODES, SHAPES
+from apf_highway.highway import make_env, staged_scene
+from apf_highway.params import Params
+from apf_highway.scene import lane_roles
+
+ONCOMING = ("b", "a", 0)
+"""two-way-v0's lane of the oncoming traffic (it lies on the ego road's lane 0)."""
+PARAMS = Params()
+
+
+def _network(env_id):
+    env = make_env(env_id)
+    env.reset(seed=0)
+    return env.unwrapped.road.network
+
+
+def test_two_way_lane_0_carries_oncoming_traffic_and_lane_1_does_not():
+    roles = lane_roles(_network("two-way-v0"), (("a", "b", 0), ("a", "b", 1)))
+    assert list(roles[:, step.ROLE_ONCOMING]) == [1.0, 0.0]
+    assert np.all(roles[:, step.ROLE_GOAL_CHANGES] == 0)
+    assert np.all(np.isinf(roles[:, step.ROLE_GOAL_END_M]))
+    highway = lane_roles(_network("highway-fast-v0"), tuple(("0", "1", k) for k in range(3)))
+    assert not highway[:, step.ROLE_ONCOMING].any()
+
+
+def test_exit_roles_count_the_changes_to_the_exit_lane_and_where_it_ends():
+    network = _network("exit-v0")
+    goal = ("1", "2", 6)
+    first = lane_roles(network, tuple(("0", "1", k) for k in range(6)), goal)
+    assert list(first[:, step.ROLE_GOAL_CHANGES]) == [6, 5, 4, 3, 2, 1]
+    np.testing.assert_allclose(first[:, step.ROLE_GOAL_END_M], 500.0)  # x of the exit's end
+    second = lane_roles(network, tuple(("1", "2", k) for k in range(7)), goal)
+    assert list(second[:, step.ROLE_GOAL_CHANGES]) == [6, 5, 4, 3, 2, 1, 0]
+    np.testing.assert_allclose(second[:, step.ROLE_GOAL_END_M], 100.0)
+    after = lane_roles(network, tuple(("2", "3", k) for k in range(6)), goal)
+    assert np.all(np.isinf(after[:, step.ROLE_GOAL_END_M]))  # the exit is behind: no goal
+
+
+def _neighbours(slow_gap_m, oncoming_gap_m, v_slow=12.0, v_oncoming=-15.0):
+    """Lanes (0: oncoming, 1: home): a slow car ahead in home, an oncoming car ahead in lane 0."""
+    inf = np.inf
+    return step.Neighbours(
+        gap_front=np.array([inf, slow_gap_m]), v_front=np.array([inf, v_slow]),
+        gap_rear=np.array([inf, inf]), v_rear=np.zeros(2),
+        gap_oncoming=np.array([oncoming_gap_m, inf]), v_oncoming=np.array([v_oncoming, 0.0]))
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_an_overtake_is_clear_only_with_room_beyond_the_oncoming_cars_field(shape):
+    fp, cp = PARAMS.field.record[0], PARAMS.controller.record[0]
+    code = SHAPE_CODES[shape]
+    clear = [step.overtake_clear(_neighbours(15.0, gap), 1, 0, 20.0, 20.0, np.inf, code, fp,
+                                   cp)
+             for gap in (100.0, 300.0, 700.0, np.inf)]
+    assert clear == sorted(clear)  # more room never makes it less clear
+    assert clear[-1] and not clear[0]  # no oncoming car: clear; 100 m away: not
+    # a car too fast to pass within the speed the ego may drive is never clear
+    assert not step.overtake_clear(_neighbours(15.0, np.inf, v_slow=19.0), 1, 0, 20.0, 20.0,
+                                   np.inf, code, fp, cp)
+    # nor one that would end within `overtake_end_margin_m` of the road's end
+    assert not step.overtake_clear(_neighbours(15.0, np.inf), 1, 0, 20.0, 20.0, 200.0, code,
+                                   fp, cp)
+
+
+def test_the_relative_velocity_field_asks_more_room_than_the_others():
+    """An oncoming car closes at both speeds: the focal-relative field stretches along that
+    closing speed, so it asks for the most room before an overtake."""
+    fp, cp = PARAMS.field.record[0], PARAMS.controller.record[0]
+
+    def room_needed(shape):
+        gaps = np.arange(100.0, 1500.0, 10.0)
+        return next(g for g in gaps if step.overtake_clear(
+            _neighbours(15.0, g), 1, 0, 20.0, 20.0, np.inf, SHAPE_CODES[shape], fp, cp))
+
+    rooms = {shape: room_needed(shape) for shape in SHAPES}
+    assert rooms["focal-relative"] == max(rooms.values())
+    assert rooms["focal-relative"] > rooms["focal-obstacle"] > rooms["circular"]
+
+
+def test_pass_time_solves_the_gain_with_and_without_the_acceleration_phase():
+    assert step.pass_time(0.0, 0.0, 5.0, 3.0) == 0.0
+    t = step.pass_time(3.0, 0.0, 5.0, 3.0)  # within the ramp (5/3 s, 4.17 m): 3 t^2 / 2 = 3
+    assert t == pytest.approx(np.sqrt(2.0))
+    t = step.pass_time(50.0, 2.0, 5.0, 3.0)  # 1 s ramp covers 3.5 m, then 5 m/s
+    assert t == pytest.approx(1.0 + 46.5 / 5.0)
+
+
+def _two_way(shape, oncoming_x_m, duration_s=25.0):
+    """The ego (20 m/s, lane 1 at x = 30 m) behind a 12 m/s car 30 m ahead; an oncoming car at
+    15 m/s starting at x = oncoming_x_m in lane 0. Returns (metrics, time [s] the ego first
+    entered lane 0 or None, time the oncoming car passed the ego)."""
+    env, obs = staged_scene("two-way-v0", (1, 30.0, 20.0),
+                            [(1, 60.0, 12.0), (ONCOMING, 800.0 - oncoming_x_m, 15.0)],
+                            duration_s=duration_s)
+    core = env.unwrapped
+    oncoming = core.road.vehicles[2]
+    seen = {"entered": None, "met": None}
+
+    def on_frame(env_, _driver):
+        ego = env_.unwrapped.vehicle
+        if seen["entered"] is None and ego.position[1] < 2.0:
+            seen["entered"] = env_.unwrapped.time
+        if seen["met"] is None and oncoming.position[0] < ego.position[0]:
+            seen["met"] = env_.unwrapped.time
+
+    metrics = drive(env, APFController(shape), obs, on_frame)
+    env.close()
+    return metrics, seen["entered"], seen["met"]
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", SHAPES)
+def test_an_overtake_waits_for_a_near_oncoming_car_then_goes(shape):
+    metrics, entered, met = _two_way(shape, 230.0)
+    assert not metrics.crashed and not metrics.offroad
+    assert met is not None and entered is not None and entered > met  # waited for it to pass
+    assert metrics.cars_passed == 1 and metrics.overtook
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", SHAPES)
+def test_an_overtake_goes_at_once_when_the_oncoming_car_is_far(shape):
+    metrics, entered, met = _two_way(shape, 790.0)
+    assert not metrics.crashed and not metrics.offroad
+    assert entered is not None and entered < 3.0 and (met is None or entered < met)
+    assert metrics.cars_passed == 1
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("blocked", [False, True])
+def test_the_ego_in_the_far_lane_takes_the_exit(blocked):
+    """exit-v0's ego starts in lane 0, six lanes from the exit lane; with a car beside it in
+    lane 1 (blocked) it must let that car go first."""
+    cars = [(1, 150.0, 25.0)] if blocked else []
+    env, obs = staged_scene("exit-v0", (0, 150.0, 25.0), cars, duration_s=18.0)
+    metrics = drive(env, APFController("focal-relative"), obs)
+    env.close()
+    assert metrics.arrived and not metrics.crashed and not metrics.offroad
+    assert metrics.lane_changes >= 6
+
+
+@pytest.mark.episode
+def test_two_way_and_exit_episodes_run_on_test_seeds():
+    from apf_highway.episode import EpisodeSpec, run_episode
+
+    for env_id in ("two-way-v0", "exit-v0"):
+        apf = run_episode(EpisodeSpec(env=env_id, controller="focal-relative", seed=2040))
+        assert apf.steps > 10 and not apf.offroad and not apf.crashed_head_on
+        idm = run_episode(EpisodeSpec(env=env_id, controller="idm-mobil", seed=2040))
+        assert idm.steps > 10  # the reference (highway-env's own set-up may leave the road)
