@@ -383,7 +383,7 @@ def path_terms(ego_sd, v_s, obs_sd, obs_v, eta, d_target, fp, cp):
     A car's in-path weight is 1 up to `corridor_margin_m` of lateral gap (from the ego, or from
     the target lane's centre), 0 from `CORRIDOR_RAMP_M` more. Returns (push, need, stop): push =
     sum of in-path weight x sign(r_s) x phi(eta) (k_long push is the obstacle braking [m/s^2]);
-    need = the deceleration [m/s^2, <= 0] that stops the ego `brake_gap_min_m` short of every
+    need = the deceleration [m/s^2, <= 0] that stops the ego `stop_gap` short of every
     in-path car ahead it closes on (`braking_need`), 0 when there is none; stop = the largest
     `worst_case_need` [m/s^2, >= 0] over the in-path cars ahead (0 with none, or when
     `worst_case_following` is off). Oncoming cars (`oncoming_speed_mps`) ask nothing: the lane
@@ -403,13 +403,25 @@ def path_terms(ego_sd, v_s, obs_sd, obs_v, eta, d_target, fp, cp):
         if e < 1.0 and rs != 0.0:
             push += repulsion_intensity(e) * math.copysign(weight, rs)
         if rs < 0 and weight > 0:
-            room = max(-rs - fp.length_m - cp.brake_gap_min_m, MIN_ROOM_M)
+            room = max(-rs - fp.length_m - stop_gap(obs_v[i, 0], cp), MIN_ROOM_M)
             closing = v_s - obs_v[i, 0]
             if closing > 0:
                 need = min(need, -braking_need(closing, room))
             if cp.worst_case_following:
                 stop = max(stop, worst_case_need(v_s, obs_v[i, 0], room, cp.leader_brake_mps2))
     return push, need, stop
+
+
+@_jit
+def stop_gap(v_leader_mps, cp):
+    """How far short of a car ahead the ego brakes to stop [m]: `brake_gap_min_m`, growing to
+    `standstill_gap_m` as the car's speed falls from `standstill_blend_mps` to 0 (a stopped car
+    can roll back: highway-env's cars integrate a negative speed when braking at a standstill)."""
+    extra = max(cp.standstill_gap_m - cp.brake_gap_min_m, 0.0)
+    if extra == 0.0 or cp.standstill_blend_mps <= 0:
+        return cp.brake_gap_min_m
+    share = min(max(1.0 - v_leader_mps / cp.standstill_blend_mps, 0.0), 1.0)
+    return cp.brake_gap_min_m + extra * share
 
 
 @_jit

@@ -20,6 +20,7 @@ from apf_highway.step import (
     observation_frame,
     obstacle_terms,
     path_terms,
+    stop_gap,
     worst_case_need,
 )
 
@@ -189,3 +190,19 @@ def test_lane_safety_and_free_speed_by_hand():
         30.0, 25.0, 10.0 + (12.0 - (100 / 9.375 - 100 / 12 + 2)) / 4, 30.0])
     # Without it, beyond `safe_gap_min_m` (4 m): 25 + 8 / 4 and 10 + 8 / 4.
     np.testing.assert_allclose(free_speed(nb, 30.0, cp_off), [30.0, 27.0, 12.0, 30.0])
+
+
+@given(v_a=st.floats(-3, 40), v_b=st.floats(-3, 40), gap_min=st.floats(0, 10),
+       standstill=st.floats(0, 20), blend=st.floats(0, 10))
+def test_the_stop_gap_grows_towards_a_stopped_car_and_only_there(v_a, v_b, gap_min, standstill,
+                                                                   blend):
+    cp = ControllerParams(brake_gap_min_m=gap_min, standstill_gap_m=standstill,
+                          standstill_blend_mps=blend).record[0]
+    a, b = stop_gap(v_a, cp), stop_gap(v_b, cp)
+    assert gap_min <= a <= max(gap_min, standstill)
+    if v_a <= v_b:
+        assert a >= b  # a slower car ahead asks as much or more
+    if v_a >= blend:
+        assert a == gap_min  # a moving car: the plain gap, as before
+    if v_a <= 0 and blend > 0:
+        assert a == max(gap_min, standstill)
