@@ -28,8 +28,9 @@ def neighbours(oncoming_gap_m: float, oncoming_mps: float) -> step.Neighbours:
         gap_oncoming=np.array([oncoming_gap_m, inf]), v_oncoming=np.array([-oncoming_mps, 0.0]))
 
 
-def room_asked(shape: str, oncoming_mps: float, params: Params = Params()) -> float:
+def room_asked(shape: str, oncoming_mps: float, params: Params | None = None) -> float:
     """The smallest gap [m] to the oncoming car at which the overtake is clear."""
+    params = params or Params()
     fp, cp = params.field.record[0], params.controller.record[0]
     for gap in GAPS_M:
         if step.overtake_clear(neighbours(gap, oncoming_mps), 1, 0, EGO_MPS, EGO_MPS, np.inf,
