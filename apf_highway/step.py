@@ -703,19 +703,9 @@ def select_lane(st, current, nb, v_ego, v_max, lane_potential, emergency, roles,
         return target, np.inf
     st.target, st.origin = target, NO_LANE
     left, right = target - 1, target + 1
-    if roles[current, ROLE_ONCOMING] > 0:  # overtaking: back home as soon as it is safe
-        home = home_lane(roles, current)
-        if home >= 0 and cp.lane_change:
-            if is_safe(nb, v_ego, cp, False)[home]:
-                return _change(st, current, home), np.inf
-            if overtake_clear(nb, home, current, v_ego, v_max, room, shape, fp, cp,
-                              False):
-                return target, np.inf
-            if is_safe(nb, v_ego, cp, True)[home]:  # aborting: as a change under way
-                return _change(st, current, home), np.inf
-            if math.isfinite(nb.gap_front[home]):
-                return target, max(nb.v_front[home] - cp.seek_dv_mps, 0.0)
-            return target, np.inf
+    home = home_lane(roles, current) if roles[current, ROLE_ONCOMING] > 0 else NO_LANE
+    if home >= 0 and cp.lane_change:  # overtaking
+        return _overtaking(st, current, home, nb, v_ego, v_max, room, shape, fp, cp)
     if emergency and cp.lane_change and cp.emergency_lane_change:
         escape = is_safe(nb, v_ego, cp, True)  # each asks less than b_safe of the brakes
         best = NO_LANE
@@ -735,12 +725,8 @@ def select_lane(st, current, nb, v_ego, v_max, lane_potential, emergency, roles,
     for side in (left, right):
         if 0 <= side < k and roles[side, ROLE_ONCOMING] > 0 and safe[side]:
             safe[side] = overtake_clear(nb, current, side, v_ego, v_max, room, shape, fp, cp)
-    if urgent:  # judged as a change under way: the ego's braking restores the front gap
-        goal_side = current + direction
-        if 0 <= goal_side < k:
-            if is_safe(nb, v_ego, cp, True)[goal_side]:
-                return _change(st, current, goal_side), np.inf
-            return target, seek_speed(nb, goal_side, v_ego, cp)
+    if urgent and 0 <= current + direction < k:
+        return _towards_goal(st, current, current + direction, nb, v_ego, cp)
     if has_goal(roles, current, s_ego):  # never away from the goal lane
         if direction >= 0:
             left = NO_LANE
@@ -762,6 +748,32 @@ def select_lane(st, current, nb, v_ego, v_max, lane_potential, emergency, roles,
     if not cp.gap_seek:
         return target, np.inf
     return current, _seek(st, current, nb, value, v_ego, seeking, cp)
+
+
+@_jit
+def _overtaking(st, current, home, nb, v_ego, v_max, room, shape, fp, cp):
+    """In an oncoming lane (`select_lane`): (lane, speed cap [m/s]). Home as soon as its lane
+    checks pass; on while the overtake is clear; else home as a change under way if that is
+    safe, or drop back `seek_dv_mps` below home's car ahead."""
+    if is_safe(nb, v_ego, cp, False)[home]:
+        return _change(st, current, home), np.inf
+    if overtake_clear(nb, home, current, v_ego, v_max, room, shape, fp, cp, False):
+        return current, np.inf
+    if is_safe(nb, v_ego, cp, True)[home]:  # aborting: as a change under way
+        return _change(st, current, home), np.inf
+    if math.isfinite(nb.gap_front[home]):
+        return current, max(nb.v_front[home] - cp.seek_dv_mps, 0.0)
+    return current, np.inf
+
+
+@_jit
+def _towards_goal(st, current, goal_side, nb, v_ego, cp):
+    """An urgent change towards the goal lane (`select_lane`): (lane, speed cap [m/s]). It is
+    judged as a change under way (the ego's braking restores the front time gap); while it is
+    not safe, the ego drops back into the gap behind the goal side's car (`seek_speed`)."""
+    if is_safe(nb, v_ego, cp, True)[goal_side]:
+        return _change(st, current, goal_side), np.inf
+    return current, seek_speed(nb, goal_side, v_ego, cp)
 
 
 @_jit
