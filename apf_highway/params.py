@@ -164,8 +164,8 @@ class ControllerParams(_Validated):
     lane_change_cooldown_s: float = _p(3.0, 0.0, doc="min time between lane changes [s]")
     brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
     standstill_gap_m: float = _p(
-        8.0, 0.0, 50.0, doc="... and this short of a stopped car (no more than brake_gap_min: "
-                            "off) [m]")
+        2.0, 0.0, 50.0, doc="... and this short of a stopped car (no more than brake_gap_min: "
+                            "off, the default) [m]")
     standstill_blend_mps: float = _p(
         5.0, 0.0, 40.0, doc="the stop gap grows from brake_gap_min to standstill_gap as the car "
                             "ahead slows from this to 0 [m/s]")
