@@ -23,8 +23,9 @@ test: $(BIN)/apf-highway
 	$(BIN)/ruff check apf_highway tests experiments
 	$(BIN)/python -m pytest -q
 
-# The fast tier: maths, CLI, staged scenes; no closed-loop episodes.
+# The fast tier: lint, maths, CLI, staged scenes; no closed-loop episodes.
 test-fast: $(BIN)/apf-highway
+	$(BIN)/ruff check apf_highway tests experiments
 	$(BIN)/python -m pytest -q -m "not episode and not slow"
 
 test-all: $(BIN)/apf-highway
