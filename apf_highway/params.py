@@ -194,10 +194,20 @@ class ControllerParams(_Validated):
     overtake_end_margin_m: float = _p(
         150.0, 0.0, 1e4, doc="overtake: over this far short of the end of the road [m]")
     goal_change_time_s: float = _p(
-        10.0, 0.0, 60.0, doc="goal lane: a change towards it is urgent once the room left is "
-                            "under this time x speed per change left [s]")
+        2.0, 0.0, 60.0, doc="goal lane: the plan spends this long in each lane still to cross, "
+                           "at its speed limit, and enters the goal lane where it begins; a "
+                           "change is urgent once the ego is past the plan's point [s]")
     goal_cooldown_s: float = _p(
         1.0, 0.0, doc="goal lane: min time between urgent changes towards it [s]")
+    goal_b_safe_mps2: float = _p(
+        4.0, 0.0, 5.0, strict=True, doc="goal lane: an urgent change towards it may need this "
+                                        "much braking of the ego or its new follower (b_safe "
+                                        "elsewhere) [m/s^2]")
+    goal_seek_time_s: float = _p(
+        0.5, 0.0, 30.0, doc="goal lane: an urgent change lines up with a gap beside "
+                            "(step.goal_seek_speed), dropping back by the gap to open over this "
+                            "time, at least seek_dv; 0 = only the plain seek_dv drop behind the "
+                            "goal side's car [s]")
     route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
                                                     "and curves, this time x speed [s]")
     route_horizon_min_m: float = _p(25.0, 1.0, 300.0, doc="route: ... and at least this far [m]")

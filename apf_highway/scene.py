@@ -20,6 +20,8 @@ from apf_highway.step import (
     ROLE_COLUMNS,
     ROLE_GOAL_CHANGES,
     ROLE_GOAL_END_M,
+    ROLE_GOAL_LEAD_MPS,
+    ROLE_GOAL_START_M,
     ROLE_ONCOMING,
     VEHICLE_LENGTH_M,
     perceive_straight,
@@ -114,10 +116,12 @@ def lane_roles(network, lanes: tuple, goal: tuple | None = None) -> np.ndarray:
       `SAME_POINT_M`): two-way-v0's left lane, which the oncoming traffic drives;
     - the way to `goal` (a lane index, exit-v0's exit lane), when the goal lane lies beside this
       road and does not end behind it: the signed number of lane changes to it (its lateral
-      offset in lane widths) and the arc length on each lane where the goal lane ends.
+      offset in lane widths), the arc length on each lane where the goal lane ends and where it
+      begins, and the sum of the speed limits of the lanes crossed on the way (`goal_state`).
     """
     roles = np.zeros((len(lanes), ROLE_COLUMNS))
     roles[:, ROLE_GOAL_END_M] = np.inf
+    roles[:, ROLE_GOAL_START_M] = -np.inf
     for k, index in enumerate(lanes):
         lane = network.get_lane(index)
         start, end = lane.position(0.0, 0.0), lane.position(lane.length, 0.0)
@@ -131,8 +135,14 @@ def lane_roles(network, lanes: tuple, goal: tuple | None = None) -> np.ndarray:
         end_s = lane.local_coordinates(goal_lane.position(goal_lane.length, 0.0))[0]
         lateral = goal_lane.local_coordinates(lane.position(min(end_s, lane.length), 0.0))[1]
         if end_s > 0:
-            roles[k, ROLE_GOAL_CHANGES] = round(-lateral / goal_lane.width)
+            changes = round(-lateral / goal_lane.width)
+            roles[k, ROLE_GOAL_CHANGES] = changes
             roles[k, ROLE_GOAL_END_M] = end_s
+            roles[k, ROLE_GOAL_START_M] = lane.local_coordinates(goal_lane.position(0.0, 0.0))[0]
+            step = 1 if changes > 0 else -1
+            crossed = [lanes[m] for m in range(k + step, k + changes, step) if 0 <= m < len(lanes)]
+            roles[k, ROLE_GOAL_LEAD_MPS] = sum(network.get_lane(i).speed_limit or np.inf
+                                            for i in crossed)
     return roles
 
 

@@ -70,9 +70,11 @@ START_X, START_Y, DIR_X, DIR_Y, LAT_X, LAT_Y, LENGTH, WIDTH, SPEED_LIMIT = range
 # lane also carries oncoming traffic (a lane of the reverse road lies on it; two-way-v0), else 0;
 # the signed number of lane changes to the goal lane (towards higher lane positions when
 # positive; 0 on the goal lane or without a goal); the arc length on the lane by which the goal
-# lane must be reached [m] (inf without a goal: exit-v0's exit lane ends there).
-ROLE_ONCOMING, ROLE_GOAL_CHANGES, ROLE_GOAL_END_M = range(3)
-ROLE_COLUMNS = 3
+# lane must be reached [m] (inf without a goal: exit-v0's exit lane ends there); the arc length
+# on the lane where the goal lane begins [m] (-inf without a goal); the sum of the speed limits
+# of the lanes still to cross after this one, before the goal lane [m/s].
+ROLE_ONCOMING, ROLE_GOAL_CHANGES, ROLE_GOAL_END_M, ROLE_GOAL_START_M, ROLE_GOAL_LEAD_MPS = range(5)
+ROLE_COLUMNS = 5
 
 # Columns of a path table (`route.Route.table`): one row per sample along a route: position [m],
 # heading [rad], arc length [m], lane width [m], speed limit [m/s] (inf for none), curvature
@@ -421,7 +423,7 @@ def stop_gap(v_leader_mps, cp):
     if extra == 0.0 or cp.standstill_blend_mps <= 0:
         return cp.brake_gap_min_m
     share = min(max(1.0 - v_leader_mps / cp.standstill_blend_mps, 0.0), 1.0)
-    return cp.brake_gap_min_m + extra * share
+    return min(cp.brake_gap_min_m + extra * share, cp.standstill_gap_m)  # (no rounding past it)
 
 
 @_jit
@@ -520,7 +522,7 @@ FRONT_GAP, REAR_GAP, FRONT_CLOSING, REAR_CLOSING = range(4)
 
 
 @_jit
-def lane_checks(nb, j, v_ego, cp, committed=False):
+def lane_checks(nb, j, v_ego, cp, committed=False, b_safe=-1.0):
     """Lane j's lane-change checks, a tuple of 4 booleans: FRONT_GAP, REAR_GAP (the gaps at least
     `gaps_asked`), FRONT_CLOSING, REAR_CLOSING (the closing speeds can be absorbed: the ego brakes
     at most b_safe behind the new leader, the new follower likewise; with
@@ -530,29 +532,32 @@ def lane_checks(nb, j, v_ego, cp, committed=False):
     committed: for a change under way (or an emergency escape), neither the front time gap nor
     the worst-case stop is asked for (the ego's own braking for its new leader restores them;
     asking would abort every change that accelerates, and refuse escapes from a lane where the
-    ego cannot stop at all)."""
+    ego cannot stop at all). b_safe: the braking either car may need [m/s^2] (negative:
+    `b_safe_mps2`)."""
     g0 = cp.safe_gap_min_m
+    if b_safe < 0:
+        b_safe = cp.b_safe_mps2
     gap_f, gap_r = nb.gap_front[j], nb.gap_rear[j]
     front_asked, rear_asked, closing_f, closing_r = gaps_asked(nb, j, v_ego, cp, committed)
     front_gap, rear_gap = gap_f >= front_asked, gap_r >= rear_asked
     front_closing = closing_f <= 0 or braking_need(
-        closing_f, max(gap_f - g0, MIN_ROOM_M)) <= cp.b_safe_mps2
+        closing_f, max(gap_f - g0, MIN_ROOM_M)) <= b_safe
     if cp.worst_case_following and not committed and math.isfinite(gap_f):
         front_closing = front_closing and worst_case_need(
             v_ego, nb.v_front[j], max(gap_f - cp.brake_gap_min_m, MIN_ROOM_M),
             cp.leader_brake_mps2) <= cp.b_max_mps2
     rear_closing = closing_r <= 0 or braking_need(
-        closing_r, max(gap_r - g0, MIN_ROOM_M)) <= cp.b_safe_mps2
+        closing_r, max(gap_r - g0, MIN_ROOM_M)) <= b_safe
     return front_gap, rear_gap, front_closing, rear_closing
 
 
 @_jit
-def is_safe(nb, v_ego, cp, committed=False):
+def is_safe(nb, v_ego, cp, committed=False, b_safe=-1.0):
     """Safe to be in each lane now (k,): every check of `lane_checks` passes."""
     safe = np.empty(nb.gap_front.shape[0], dtype=np.bool_)
     for j in range(safe.shape[0]):
         front_gap, rear_gap, front_closing, rear_closing = lane_checks(nb, j, v_ego, cp,
-                                                                       committed)
+                                                                       committed, b_safe)
         safe[j] = front_gap and rear_gap and front_closing and rear_closing
     return safe
 
@@ -642,17 +647,21 @@ def home_lane(roles, current):
 
 
 @_jit
-def goal_state(roles, current, s_ego, v_ego, cp):
+def goal_state(roles, current, s_ego, cp):
     """(direction, urgent) towards the goal lane: direction +1 / -1 (the side it lies on), 0 on
-    it or without a goal; urgent when the room left to reach it is shorter than the lane
-    changes left x `goal_change_time_s` at the ego's speed (at least `MIN_STEER_SPEED_MPS`)."""
+    it or without a goal. The plan enters the goal lane where it begins and spends
+    `goal_change_time_s` in each lane still to cross before it, at that lane's speed limit: a
+    change is urgent once the ego is past the point where that plan leaves its lane (the goal
+    lane's start less `goal_change_time_s` x the sum of those speed limits). Entering a slow lane
+    earlier only costs time (exit-v0's right lanes drive at 9-16 m/s)."""
     changes = roles[current, ROLE_GOAL_CHANGES]
     room = roles[current, ROLE_GOAL_END_M] - s_ego
     if not (math.isfinite(room) and room > 0) or changes == 0:
         return 0, False
     direction = 1 if changes > 0 else -1
-    per_change = max(v_ego, MIN_STEER_SPEED_MPS) * cp.goal_change_time_s
-    return direction, room < abs(changes) * per_change
+    leave_at = roles[current, ROLE_GOAL_START_M] - (
+        cp.goal_change_time_s * roles[current, ROLE_GOAL_LEAD_MPS])
+    return direction, s_ego >= leave_at
 
 
 @_jit
@@ -693,7 +702,9 @@ def select_lane(st, current, nb, v_ego, v_max, lane_potential, emergency, roles,
     if not 0 <= target < k:  # first step, or a road with fewer lanes
         target, origin = current, (origin if origin < k else NO_LANE)
     if target != current:  # a change under way: keep it while safe, else abort
-        unsafe = not is_safe(nb, v_ego, cp, True)[target]
+        towards_goal = (target - current) * roles[current, ROLE_GOAL_CHANGES] > 0
+        unsafe = not is_safe(nb, v_ego, cp, True,
+                             cp.goal_b_safe_mps2 if towards_goal else -1.0)[target]
         if roles[target, ROLE_ONCOMING] > 0 and roles[current, ROLE_ONCOMING] <= 0:
             unsafe = unsafe or not overtake_clear(nb, current, target, v_ego, v_max, room,
                                                   shape, fp, cp)
@@ -717,7 +728,7 @@ def select_lane(st, current, nb, v_ego, v_max, lane_potential, emergency, roles,
                 best = side
         if best >= 0:
             return _change(st, current, best), np.inf
-    direction, urgent = goal_state(roles, current, s_ego, v_ego, cp)
+    direction, urgent = goal_state(roles, current, s_ego, cp)
     cooldown = cp.goal_cooldown_s if urgent else cp.lane_change_cooldown_s
     if not cp.lane_change or t - st.last_change_t_s < cooldown:
         return target, np.inf
@@ -726,7 +737,7 @@ def select_lane(st, current, nb, v_ego, v_max, lane_potential, emergency, roles,
         if 0 <= side < k and roles[side, ROLE_ONCOMING] > 0 and safe[side]:
             safe[side] = overtake_clear(nb, current, side, v_ego, v_max, room, shape, fp, cp)
     if urgent and 0 <= current + direction < k:
-        return _towards_goal(st, current, current + direction, nb, v_ego, cp)
+        return _towards_goal(st, current, current + direction, nb, v_ego, v_max, cp)
     if has_goal(roles, current, s_ego):  # never away from the goal lane
         if direction >= 0:
             left = NO_LANE
@@ -767,13 +778,44 @@ def _overtaking(st, current, home, nb, v_ego, v_max, room, shape, fp, cp):
 
 
 @_jit
-def _towards_goal(st, current, goal_side, nb, v_ego, cp):
+def _towards_goal(st, current, goal_side, nb, v_ego, v_max, cp):
     """An urgent change towards the goal lane (`select_lane`): (lane, speed cap [m/s]). It is
     judged as a change under way (the ego's braking restores the front time gap); while it is
-    not safe, the ego drops back into the gap behind the goal side's car (`seek_speed`)."""
-    if is_safe(nb, v_ego, cp, True)[goal_side]:
+    not safe, the ego drops back into the gap behind the goal side's car (`seek_speed`, or with
+    `goal_seek_time_s` the gap-sized `goal_seek_speed`)."""
+    if is_safe(nb, v_ego, cp, True, cp.goal_b_safe_mps2)[goal_side]:
         return _change(st, current, goal_side), np.inf
+    if cp.goal_seek_time_s > 0:
+        return current, goal_seek_speed(nb, goal_side, v_ego, v_max, cp)
     return current, seek_speed(nb, goal_side, v_ego, cp)
+
+
+@_jit
+def goal_seek_speed(nb, k, v_ego, v_max, cp):
+    """Speed cap [m/s] that lines the ego up with a gap in lane k for an urgent change towards
+    the goal lane, judged as a change under way (`gaps_asked` and `lane_checks` committed, with
+    `goal_b_safe_mps2`); inf for none. Each drop back is at least `seek_dv_mps`, and larger when
+    the gap to open is long: the shortfall over `goal_seek_time_s`.
+
+    - Too close to lane k's leader: drop back behind it (when there is room behind for it).
+    - Gap ahead enough but closing on that leader too fast: the fastest speed at which
+      FRONT_CLOSING passes (10 % margin: the ego closes at most sqrt(2 b (gap - safe_gap_min))).
+    - Only the gap behind too short: pass lane k's follower when the ego may drive
+      `seek_dv_mps` faster than it (v_max [m/s]), else drop back behind the follower too."""
+    front_asked, rear_asked, _, _ = gaps_asked(nb, k, v_ego, cp, True)
+    if math.isfinite(nb.gap_front[k]):
+        shortfall = front_asked - nb.gap_front[k]
+        if shortfall > 0:
+            if nb.gap_rear[k] - shortfall < rear_asked:
+                return np.inf
+            return max(nb.v_front[k] - max(cp.seek_dv_mps, shortfall / cp.goal_seek_time_s), 0.0)
+        if not lane_checks(nb, k, v_ego, cp, True, cp.goal_b_safe_mps2)[FRONT_CLOSING]:
+            room = max(nb.gap_front[k] - cp.safe_gap_min_m, MIN_ROOM_M)
+            return nb.v_front[k] + 0.9 * math.sqrt(2.0 * cp.goal_b_safe_mps2 * room)
+    if not math.isfinite(nb.gap_rear[k]) or v_max >= nb.v_rear[k] + cp.seek_dv_mps:
+        return np.inf
+    shortfall = nb.gap_rear[k] + cp.safe_gap_min_m  # the bumper gap to give up, and a gap more
+    return max(nb.v_rear[k] - max(cp.seek_dv_mps, shortfall / cp.goal_seek_time_s), 0.0)
 
 
 @_jit

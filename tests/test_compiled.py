@@ -192,6 +192,7 @@ def test_lane_safety_and_free_speed_by_hand():
     np.testing.assert_allclose(free_speed(nb, 30.0, cp_off), [30.0, 27.0, 12.0, 30.0])
 
 
+@settings(deadline=None)  # the first call compiles
 @given(v_a=st.floats(-3, 40), v_b=st.floats(-3, 40), gap_min=st.floats(0, 10),
        standstill=st.floats(0, 20), blend=st.floats(0, 10))
 def test_the_stop_gap_grows_towards_a_stopped_car_and_only_there(v_a, v_b, gap_min, standstill,

@@ -43,6 +43,64 @@ def test_exit_roles_count_the_changes_to_the_exit_lane_and_where_it_ends():
     np.testing.assert_allclose(second[:, step.ROLE_GOAL_END_M], 100.0)
     after = lane_roles(network, tuple(("2", "3", k) for k in range(6)), goal)
     assert np.all(np.isinf(after[:, step.ROLE_GOAL_END_M]))  # the exit is behind: no goal
+    np.testing.assert_allclose(first[:, step.ROLE_GOAL_START_M], 400.0)  # x of the exit's start
+    limits = [26 - 3.4 * m for m in range(6)]  # exit-v0's lane speed limits
+    np.testing.assert_allclose(first[:, step.ROLE_GOAL_LEAD_MPS],
+                               [sum(limits[k + 1:]) for k in range(6)])
+    np.testing.assert_allclose(second[:, step.ROLE_GOAL_START_M], 0.0)
+
+
+def _exit_roles(network_lanes=6):
+    network = _network("exit-v0")
+    return lane_roles(network, tuple(("0", "1", k) for k in range(network_lanes)), ("1", "2", 6))
+
+
+@pytest.mark.parametrize("lane", range(6))
+def test_a_goal_change_turns_urgent_where_the_plan_leaves_the_lane(lane):
+    """The plan enters the exit lane where it begins (x = 400 m) and spends goal_change_time_s in
+    each lane before it, at that lane's limit: from lane 4, urgent from 400 - 2 x 9 = 382 m."""
+    roles, cp, c = _exit_roles(), PARAMS.controller.record[0], PARAMS.controller
+    leave_at = 400.0 - c.goal_change_time_s * sum(26 - 3.4 * m for m in range(lane + 1, 6))
+    assert step.goal_state(roles, lane, leave_at - 1.0, cp) == (1, False)
+    assert step.goal_state(roles, lane, leave_at + 1.0, cp) == (1, True)
+    assert step.goal_state(roles, lane, 501.0, cp) == (0, False)  # the exit is behind
+
+
+def _beside(gap_front, v_front, gap_rear, v_rear):
+    """Two lanes (0: the ego's, 1: the goal side) with one car ahead and one behind in lane 1."""
+    inf = np.inf
+    return step.Neighbours(
+        gap_front=np.array([inf, gap_front]), v_front=np.array([inf, v_front]),
+        gap_rear=np.array([inf, gap_rear]), v_rear=np.array([0.0, v_rear]),
+        gap_oncoming=np.array([inf, inf]), v_oncoming=np.zeros(2))
+
+
+def test_goal_seek_drops_back_behind_a_car_alongside_by_the_gap_to_open():
+    cp, c = PARAMS.controller.record[0], PARAMS.controller
+    cap = step.goal_seek_speed(_beside(-3.0, 15.0, 40.0, 12.0), 1, 15.0, 22.0, cp)
+    shortfall = c.safe_gap_min_m + 3.0
+    assert cap == pytest.approx(15.0 - max(c.seek_dv_mps, shortfall / c.goal_seek_time_s))
+    # no room behind that car for the ego: no drop back
+    assert step.goal_seek_speed(_beside(-3.0, 15.0, 2.0, 12.0), 1, 15.0, 22.0, cp) == np.inf
+
+
+@pytest.mark.parametrize("gap", [6.0, 12.0, 20.0])
+def test_goal_seek_slows_to_where_the_change_absorbs_the_closing_speed(gap):
+    """A gap long enough, but the ego 12 m/s faster than the car ahead in it: the cap is a speed
+    at which the change's FRONT_CLOSING check passes."""
+    cp, c = PARAMS.controller.record[0], PARAMS.controller
+    nb = _beside(gap, 10.0, 30.0, 8.0)
+    assert not step.lane_checks(nb, 1, 22.0, cp, True, c.goal_b_safe_mps2)[step.FRONT_CLOSING]
+    cap = step.goal_seek_speed(nb, 1, 22.0, 22.0, cp)
+    assert 10.0 < cap < 22.0
+    assert step.lane_checks(nb, 1, cap, cp, True, c.goal_b_safe_mps2)[step.FRONT_CLOSING]
+
+
+def test_goal_seek_passes_a_slower_follower_or_drops_behind_one_it_cannot_pass():
+    cp, c = PARAMS.controller.record[0], PARAMS.controller
+    nb = _beside(np.inf, np.inf, 1.0, 14.0)  # the follower's nose beside the ego's tail
+    assert step.goal_seek_speed(nb, 1, 15.0, 14.0 + c.seek_dv_mps, cp) == np.inf
+    assert step.goal_seek_speed(nb, 1, 15.0, 15.0, cp) < 14.0 - c.seek_dv_mps + 1e-9
 
 
 def _neighbours(slow_gap_m, oncoming_gap_m, v_slow=12.0, v_oncoming=-15.0):
@@ -145,7 +203,8 @@ def test_the_ego_in_the_far_lane_takes_the_exit(blocked):
     metrics = drive(env, APFController("focal-relative"), obs)
     env.close()
     assert metrics.arrived and not metrics.crashed and not metrics.offroad
-    assert metrics.lane_changes >= 6
+    # six changes; one made across the road's segment boundary (x = 400 m) is not counted
+    assert metrics.lane_changes >= 5
 
 
 @pytest.mark.episode
