@@ -865,10 +865,10 @@ def _seek(st, current, nb, value, v_ego, seeking, cp):
 
 # --- commands -----------------------------------------------------------------------------------
 @_jit
-def lane_attraction(d_m, d_ref_m, rp):
+def lane_attraction(d_m, d_ref_m, k_lane):
     """Lateral speed towards the reference offset: -k_lane (d - d_ref) [m/s] (the potential
-    U_lane = k_lane (d - d_ref)^2 / 2 per unit lateral speed gain)."""
-    return -rp.k_lane * (d_m - d_ref_m)
+    U_lane = k_lane (d - d_ref)^2 / 2 per unit lateral speed gain; k_lane [1/s])."""
+    return -k_lane * (d_m - d_ref_m)
 
 
 @_jit
@@ -947,13 +947,15 @@ def following_gap(v_mps, cp):
 
 @_jit
 def steering_command(d_ego, d_target, force_d, d_min, d_max, speed, heading, lane_heading_ahead,
-                     steering_prev, dt, vehicle_length, fp, rp, cp):
+                     steering_prev, dt, vehicle_length, fp, rp, cp, k_lane=-1.0):
     """Steering angle [rad] from the lateral terms (lane attraction towards d_target, the
     obstacles' lateral force, capped at `max_in_lane_offset_m` of shift, and the road-edge
     barrier between d_min and d_max [m]) -> lateral speed -> heading reference -> the kinematic
-    bicycle model, with steering and steering-rate limits."""
+    bicycle model, with steering and steering-rate limits. k_lane: the lane attraction's gain
+    [1/s] (negative: `k_lane` of the road parameters)."""
     max_push = rp.k_lane * rp.max_in_lane_offset_m
-    v_lat = (lane_attraction(d_ego, d_target, rp) + min(max(force_d, -max_push), max_push)
+    gain = rp.k_lane if k_lane < 0 else k_lane
+    v_lat = (lane_attraction(d_ego, d_target, gain) + min(max(force_d, -max_push), max_push)
              + edge_barrier(d_ego, d_min, d_max, fp.width_m / 2, rp))
     speed = max(speed, MIN_STEER_SPEED_MPS)
     offset = math.asin(min(max(v_lat / speed, -1.0), 1.0))
@@ -993,9 +995,12 @@ def control_step(scene, config, state, field, road, controller):
     st.accel_mps2 = accel
     half_width = scene.lane_width_m / 2
     d_min, d_max = lane_d.min() - half_width, lane_d.max() + half_width  # road edges
+    roles = scene.lane_roles
+    to_goal = has_goal(roles, current, ego_sd[0]) and roles[current, ROLE_GOAL_CHANGES] != 0
     steer = steering_command(ego_sd[1], lane_d[target], force[1], d_min, d_max, scene.speed_mps,
                              scene.heading_rad, scene.lane_heading_ahead_rad, st.steering_rad,
-                             cf.dt_s, cf.vehicle_length_m, fp, rp, cp)
+                             cf.dt_s, cf.vehicle_length_m, fp, rp, cp,
+                             cp.goal_k_lane if to_goal else -1.0)
     st.steering_rad = steer
     st.t_s += cf.dt_s
     return StepResult(current, accel, steer, target)
