@@ -1000,7 +1000,7 @@ def control_step(scene, config, state, field, road, controller):
     steer = steering_command(ego_sd[1], lane_d[target], force[1], d_min, d_max, scene.speed_mps,
                              scene.heading_rad, scene.lane_heading_ahead_rad, st.steering_rad,
                              cf.dt_s, cf.vehicle_length_m, fp, rp, cp,
-                             cp.goal_k_lane if to_goal else -1.0)
+                             cp.goal_k_lane if to_goal and cp.goal_k_lane > 0 else -1.0)
     st.steering_rad = steer
     st.t_s += cf.dt_s
     return StepResult(current, accel, steer, target)
