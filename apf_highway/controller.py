@@ -189,8 +189,17 @@ class APFController:
             self._last = (result, obs, road)
             return result.accel_mps2, result.steering_rad
         # a new road, a curved one, or an observation to check
-        self._last = decision = self.decide(build_scene(obs, self.tracker))
+        self._last = decision = self.decide(build_scene(obs, self.tracker, self._bound_for()))
         return decision.accel_mps2, decision.steering_rad
+
+    def _bound_for(self) -> tuple | None:
+        """The lane (highway-env index) the lane selector's target is, if a change is under way
+        on the ego's road, else None."""
+        road, target = self.tracker.road_now, int(self.state[0]["target"])
+        if road is None or not 0 <= target < len(road.lanes) or road.lanes[target] == (
+                self.tracker.index):
+            return None
+        return road.lanes[target]
 
     @property
     def conflict_m(self) -> float:

@@ -209,7 +209,7 @@ class ControllerParams(_Validated):
                             "time, at least seek_dv; 0 = only the plain seek_dv drop behind the "
                             "goal side's car [s]")
     goal_k_lane: float = _p(
-        0.0, 0.0, 5.0, doc="goal lane: the lane attraction's gain while the ego is on its way to "
+        0.9, 0.0, 5.0, doc="goal lane: the lane attraction's gain while the ego is on its way to "
                            "the goal lane; 0 = road.k_lane, as elsewhere [1/s]")
     route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
                                                     "and curves, this time x speed [s]")

@@ -150,20 +150,40 @@ SAME_POINT_M = 0.5
 """Two lane ends this close are the same point [m]."""
 
 
+def continuation(network, index: tuple) -> tuple | None:
+    """The lane that begins where lane `index` ends (within `SAME_POINT_M`), or None: exit-v0's
+    exit ramp `("2", "exit", 0)` continues its exit lane `("1", "2", 6)`, which no through lane
+    does."""
+    end = network.get_lane(index).position(network.get_lane(index).length, 0.0)
+    for to, lanes in network.graph.get(index[1], {}).items():
+        for k, lane in enumerate(lanes):
+            if np.linalg.norm(lane.position(0.0, 0.0) - end) < SAME_POINT_M:
+                return index[1], to, k
+    return None
+
+
 class LaneTracker:
     """Finds the ego's lane cheaply: among the lanes of the road it was on, else the whole
     network (highway-env's `get_closest_lane_index`). One per episode. goal: a lane index the
-    ego is bound for (exit-v0's exit lane), or None."""
+    ego is bound for (exit-v0's exit lane), or None; `goal_next` is the lane that continues it
+    (exit-v0's exit ramp, `("2", "exit", 0)`), or None."""
 
     def __init__(self, network, goal: tuple | None = None) -> None:
         self.network = network
         self.goal = goal
+        self.goal_next = continuation(network, goal) if goal is not None else None
         self.index = None  # the lane the ego was last found on (highway-env lane index)
         self.road_now: Road | None = None  # the road of `index`
         self._roads: dict = {}
 
-    def locate(self, position: np.ndarray, heading: float) -> tuple[tuple, Road, np.ndarray]:
-        """(ego lane index, its road, the ego's (s, d) in each of the road's lanes)."""
+    def locate(self, position: np.ndarray, heading: float, bound_for: tuple | None = None
+               ) -> tuple[tuple, Road, np.ndarray]:
+        """(ego lane index, its road, the ego's (s, d) in each of the road's lanes).
+
+        bound_for: the lane a change under way heads for. When the ego leaves its road while
+        changing into the goal lane, it is found on the goal's continuation (the change goes on
+        onto the exit ramp) as long as that lies within a lane width of it; otherwise on the
+        network's closest lane, which there is the through road's lane being left."""
         if self.index is not None:
             road = self.road(self.index)
             coords = self._coords(road, position)
@@ -171,6 +191,12 @@ class LaneTracker:
             if -VEHICLE_LENGTH_M <= coords[best, 0] < road.objects[best].length:
                 self.index, self.road_now = road.lanes[best], road
                 return self.index, road, coords
+            if bound_for is not None and bound_for == self.goal and self.goal_next is not None:
+                following = self.road(self.goal_next)
+                coords = self._coords(following, position)
+                if abs(coords[0, 1]) < following.objects[0].width_at(coords[0, 0]):
+                    self.index, self.road_now = self.goal_next, following
+                    return self.index, following, coords
         self.index = self.network.get_closest_lane_index(position, heading)
         self.road_now = road = self.road(self.index)
         return self.index, road, self._coords(road, position)
@@ -201,8 +227,10 @@ class LaneTracker:
         return np.array([lane.local_coordinates(position) for lane in road.objects], dtype=float)
 
 
-def build_scene(obs: np.ndarray, tracker: LaneTracker) -> Scene:
-    """Lane-frame scene of an observation; `tracker` knows the road network and the ego's lane.
+def build_scene(obs: np.ndarray, tracker: LaneTracker, bound_for: tuple | None = None
+                ) -> Scene:
+    """Lane-frame scene of an observation; `tracker` knows the road network and the ego's lane,
+    bound_for is the lane a change under way heads for (`LaneTracker.locate`).
 
     The other lanes' centre offsets are the differences of the ego's lateral coordinate in each
     lane (exact for parallel lanes, the local value on curves). Straight roads take the compiled
@@ -214,7 +242,7 @@ def build_scene(obs: np.ndarray, tracker: LaneTracker) -> Scene:
     ego = obs[0]
     if not (ego[0] > PRESENCE_MIN and math.isfinite(ego.sum())):
         raise ObservationError("the ego row of the observation is missing or not finite")
-    index, road, coords = tracker.locate(obs[0, 1:3], math.atan2(ego[6], ego[5]))
+    index, road, coords = tracker.locate(obs[0, 1:3], math.atan2(ego[6], ego[5]), bound_for)
     current = road.lanes.index(index)
     if road.straight is not None:
         return straight_scene(obs, road, current)

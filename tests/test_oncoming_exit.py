@@ -10,7 +10,7 @@ from apf_highway.episode import drive
 from apf_highway.fields import SHAPE_CODES, SHAPES
 from apf_highway.highway import make_env, staged_scene
 from apf_highway.params import Params
-from apf_highway.scene import lane_roles
+from apf_highway.scene import continuation, lane_roles
 
 ONCOMING = ("b", "a", 0)
 """two-way-v0's lane of the oncoming traffic (it lies on the ego road's lane 0)."""
@@ -216,3 +216,28 @@ def test_two_way_and_exit_episodes_run_on_test_seeds():
         assert apf.steps > 10 and not apf.offroad and not apf.crashed_head_on
         idm = run_episode(EpisodeSpec(env=env_id, controller="idm-mobil", seed=2040))
         assert idm.steps > 10  # the reference (highway-env's own set-up may leave the road)
+
+
+def test_the_exit_ramp_continues_the_exit_lane_and_through_lanes_continue_their_own():
+    network = _network("exit-v0")
+    assert continuation(network, ("1", "2", 6)) == ("2", "exit", 0)
+    assert continuation(network, ("1", "2", 5)) == ("2", "3", 5)
+    assert continuation(network, ("2", "exit", 0)) is None  # the ramp leads nowhere
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("x_m", [485.0, 492.0])
+def test_a_change_into_the_exit_lane_at_its_end_goes_on_onto_the_ramp(x_m):
+    """The ego starts in lane 5 near the exit lane's end (x = 500 m), where its change into the
+    exit lane cannot finish on that lane: it goes on onto the exit ramp and stays on the road."""
+    env, obs = staged_scene("exit-v0", (("1", "2", 5), x_m - 400.0, 9.0), [], duration_s=4.0)
+    driver = APFController("focal-relative")
+    lanes = []
+
+    def on_frame(env_, _driver):
+        lanes.append(env_.unwrapped.vehicle.lane_index)
+
+    metrics = drive(env, driver, obs, on_frame)
+    env.close()
+    assert metrics.arrived and not metrics.crashed and not metrics.offroad
+    assert lanes[-1] == ("2", "exit", 0) and driver.tracker.index == ("2", "exit", 0)
