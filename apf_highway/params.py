@@ -211,6 +211,9 @@ class ControllerParams(_Validated):
     goal_k_lane: float = _p(
         0.9, 0.0, 5.0, doc="goal lane: the lane attraction's gain while the ego is on its way to "
                            "the goal lane; 0 = road.k_lane, as elsewhere [1/s]")
+    goal_heading_offset_rad: float = _p(
+        0.3, 0.0, math.pi / 4, doc="goal lane: goal_k_lane's lateral speed beyond road.k_lane's "
+                                   "is capped at speed x sin(this) [rad]")
     route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
                                                     "and curves, this time x speed [s]")
     route_horizon_min_m: float = _p(25.0, 1.0, 300.0, doc="route: ... and at least this far [m]")

@@ -150,6 +150,11 @@ SAME_POINT_M = 0.5
 """Two lane ends this close are the same point [m]."""
 
 
+JOIN_MARGIN_M = 0.5
+"""A change into the goal lane goes on onto its continuation if the ego's centre is at most this
+far outside the continuation's edge where the goal lane ends [m]."""
+
+
 def continuation(network, index: tuple) -> tuple | None:
     """The lane that begins where lane `index` ends (within `SAME_POINT_M`), or None: exit-v0's
     exit ramp `("2", "exit", 0)` continues its exit lane `("1", "2", 6)`, which no through lane
@@ -182,8 +187,9 @@ class LaneTracker:
 
         bound_for: the lane a change under way heads for. When the ego leaves its road while
         changing into the goal lane, it is found on the goal's continuation (the change goes on
-        onto the exit ramp) as long as that lies within a lane width of it; otherwise on the
-        network's closest lane, which there is the through road's lane being left."""
+        onto the exit ramp) if its centre is at most `JOIN_MARGIN_M` outside that lane's edge;
+        otherwise on the network's closest lane, the through road's lane being left (further
+        out, the ramp's edge barrier would swing the ego across the ramp)."""
         if self.index is not None:
             road = self.road(self.index)
             coords = self._coords(road, position)
@@ -194,7 +200,8 @@ class LaneTracker:
             if bound_for is not None and bound_for == self.goal and self.goal_next is not None:
                 following = self.road(self.goal_next)
                 coords = self._coords(following, position)
-                if abs(coords[0, 1]) < following.objects[0].width_at(coords[0, 0]):
+                if abs(coords[0, 1]) < following.objects[0].width_at(coords[0, 0]) / 2 + (
+                        JOIN_MARGIN_M):
                     self.index, self.road_now = self.goal_next, following
                     return self.index, following, coords
         self.index = self.network.get_closest_lane_index(position, heading)

@@ -797,16 +797,22 @@ def goal_seek_speed(nb, k, v_ego, v_max, cp):
     `goal_b_safe_mps2`); inf for none. Each drop back is at least `seek_dv_mps`, and larger when
     the gap to open is long: the shortfall over `goal_seek_time_s`.
 
-    - Too close to lane k's leader: drop back behind it (when there is room behind for it).
+    - Too close to lane k's leader: drop back behind it (when there is room behind for it),
+      unless the ego closes on it faster than braking at `goal_b_safe_mps2` can absorb within
+      the gap and may drive `seek_dv_mps` faster than it: then it draws level anyway, and
+      passes it (no cap) to take the gap ahead of it.
     - Gap ahead enough but closing on that leader too fast: the fastest speed at which
       FRONT_CLOSING passes (10 % margin: the ego closes at most sqrt(2 b (gap - safe_gap_min))).
     - Only the gap behind too short: pass lane k's follower when the ego may drive
       `seek_dv_mps` faster than it (v_max [m/s]), else drop back behind the follower too."""
-    front_asked, rear_asked, _, _ = gaps_asked(nb, k, v_ego, cp, True)
+    front_asked, rear_asked, closing_f, _ = gaps_asked(nb, k, v_ego, cp, True)
     if math.isfinite(nb.gap_front[k]):
         shortfall = front_asked - nb.gap_front[k]
         if shortfall > 0:
             if nb.gap_rear[k] - shortfall < rear_asked:
+                return np.inf
+            if closing_f > 0 and braking_need(closing_f, max(nb.gap_front[k], MIN_ROOM_M)) > (
+                    cp.goal_b_safe_mps2) and v_max >= nb.v_front[k] + cp.seek_dv_mps:
                 return np.inf
             return max(nb.v_front[k] - max(cp.seek_dv_mps, shortfall / cp.goal_seek_time_s), 0.0)
         if not lane_checks(nb, k, v_ego, cp, True, cp.goal_b_safe_mps2)[FRONT_CLOSING]:
@@ -869,6 +875,20 @@ def lane_attraction(d_m, d_ref_m, k_lane):
     """Lateral speed towards the reference offset: -k_lane (d - d_ref) [m/s] (the potential
     U_lane = k_lane (d - d_ref)^2 / 2 per unit lateral speed gain; k_lane [1/s])."""
     return -k_lane * (d_m - d_ref_m)
+
+
+@_jit
+def quick_attraction(d_m, d_ref_m, speed_mps, k_lane, rp, cp):
+    """Lane attraction [m/s] with a larger gain k_lane [1/s] (negative: none, the road's
+    `k_lane`): the lateral speed the larger gain asks beyond the road gain's is capped at
+    speed x sin(`goal_heading_offset_rad`), since at low speed a high gain swings the heading
+    further than the steering-rate limit can take back."""
+    attraction = lane_attraction(d_m, d_ref_m, rp.k_lane)
+    if k_lane < 0:
+        return attraction
+    cap = speed_mps * math.sin(cp.goal_heading_offset_rad)
+    quick = min(max(lane_attraction(d_m, d_ref_m, k_lane), -cap), cap)
+    return quick if abs(quick) > abs(attraction) else attraction
 
 
 @_jit
@@ -951,13 +971,13 @@ def steering_command(d_ego, d_target, force_d, d_min, d_max, speed, heading, lan
     """Steering angle [rad] from the lateral terms (lane attraction towards d_target, the
     obstacles' lateral force, capped at `max_in_lane_offset_m` of shift, and the road-edge
     barrier between d_min and d_max [m]) -> lateral speed -> heading reference -> the kinematic
-    bicycle model, with steering and steering-rate limits. k_lane: the lane attraction's gain
-    [1/s] (negative: `k_lane` of the road parameters)."""
+    bicycle model, with steering and steering-rate limits. k_lane: a larger lane attraction
+    gain [1/s] (negative: none; `quick_attraction`)."""
     max_push = rp.k_lane * rp.max_in_lane_offset_m
-    gain = rp.k_lane if k_lane < 0 else k_lane
-    v_lat = (lane_attraction(d_ego, d_target, gain) + min(max(force_d, -max_push), max_push)
-             + edge_barrier(d_ego, d_min, d_max, fp.width_m / 2, rp))
     speed = max(speed, MIN_STEER_SPEED_MPS)
+    v_lat = (quick_attraction(d_ego, d_target, speed, k_lane, rp, cp)
+             + min(max(force_d, -max_push), max_push)
+             + edge_barrier(d_ego, d_min, d_max, fp.width_m / 2, rp))
     offset = math.asin(min(max(v_lat / speed, -1.0), 1.0))
     heading_ref = lane_heading_ahead + min(max(offset, -MAX_HEADING_OFFSET_RAD),
                                            MAX_HEADING_OFFSET_RAD)
