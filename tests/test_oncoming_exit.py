@@ -96,6 +96,19 @@ def test_goal_seek_slows_to_where_the_change_absorbs_the_closing_speed(gap):
     assert step.lane_checks(nb, 1, cap, cp, True, c.goal_b_safe_mps2)[step.FRONT_CLOSING]
 
 
+def test_goal_seek_passes_a_car_it_closes_on_faster_than_it_can_brake_for():
+    """Seed 0's case: 16 m/s, 3.6 m behind a 9 m/s car of the goal side (the front gap asked is
+    4 m). Braking at goal_b_safe cannot absorb 7 m/s within 3.6 m, so the ego passes it when it
+    may drive seek_dv faster than that car (12.4 m/s, lane 4's limit), else drops back."""
+    cp, c = PARAMS.controller.record[0], PARAMS.controller
+    nb = _beside(3.6, 9.0, 40.0, 9.0)
+    assert step.braking_need(16.0 - 9.0, 3.6) > c.goal_b_safe_mps2
+    assert step.goal_seek_speed(nb, 1, 16.0, 12.4, cp) == np.inf
+    assert step.goal_seek_speed(nb, 1, 16.0, 9.0 + c.seek_dv_mps - 0.1, cp) < 9.0
+    # closing slowly enough to brake for: drops back as before
+    assert step.goal_seek_speed(nb, 1, 10.0, 12.4, cp) < 9.0
+
+
 def test_goal_seek_passes_a_slower_follower_or_drops_behind_one_it_cannot_pass():
     cp, c = PARAMS.controller.record[0], PARAMS.controller
     nb = _beside(np.inf, np.inf, 1.0, 14.0)  # the follower's nose beside the ego's tail
