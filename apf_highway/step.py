@@ -422,7 +422,11 @@ def stop_gap(v_leader_mps, cp):
     extra = max(cp.standstill_gap_m - cp.brake_gap_min_m, 0.0)
     if extra == 0.0 or cp.standstill_blend_mps <= 0:
         return cp.brake_gap_min_m
-    share = min(max(1.0 - v_leader_mps / cp.standstill_blend_mps, 0.0), 1.0)
+    share = 1.0 - v_leader_mps / cp.standstill_blend_mps
+    if share >= 1.0:  # exactly the standstill gap (the blend below can round short of it)
+        return cp.standstill_gap_m
+    if share <= 0.0:
+        return cp.brake_gap_min_m
     return min(cp.brake_gap_min_m + extra * share, cp.standstill_gap_m)  # (no rounding past it)
 
 

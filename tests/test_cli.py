@@ -169,7 +169,8 @@ def test_interrupted_bench_keeps_finished_rows_and_resumes(tmp_path):
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and "finished episodes are kept" in err
+    assert proc.returncode == 130 and "finished episodes are kept" in err, (
+        f"exit {proc.returncode}; stderr ends: {err[-2000:]}")
     kept = sqlite3.connect(db).execute("SELECT count(*) FROM episodes").fetchone()[0]
     assert 1 <= kept < 12
     result = run(args + ["--quiet"])

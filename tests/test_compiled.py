@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from highway_env.road.lane import StraightLane
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from apf_highway import fields
@@ -195,6 +195,7 @@ def test_lane_safety_and_free_speed_by_hand():
 @settings(deadline=None)  # the first call compiles
 @given(v_a=st.floats(-3, 40), v_b=st.floats(-3, 40), gap_min=st.floats(0, 10),
        standstill=st.floats(0, 20), blend=st.floats(0, 10))
+@example(v_a=0.0, v_b=0.0, gap_min=1.3622619857597997, standstill=5.453931848658338, blend=1.0)
 def test_the_stop_gap_grows_towards_a_stopped_car_and_only_there(v_a, v_b, gap_min, standstill,
                                                                    blend):
     cp = ControllerParams(brake_gap_min_m=gap_min, standstill_gap_m=standstill,
