@@ -197,7 +197,7 @@ class LaneTracker:
             if -VEHICLE_LENGTH_M <= coords[best, 0] < road.objects[best].length:
                 self.index, self.road_now = road.lanes[best], road
                 return self.index, road, coords
-            if bound_for is not None and bound_for == self.goal and self.goal_next is not None:
+            if self.goal_next is not None and bound_for == self.goal:
                 following = self.road(self.goal_next)
                 coords = self._coords(following, position)
                 if abs(coords[0, 1]) < following.objects[0].width_at(coords[0, 0]) / 2 + (

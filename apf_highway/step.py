@@ -818,14 +818,21 @@ def goal_seek_speed(nb, k, v_ego, v_max, cp):
             if closing_f > 0 and braking_need(closing_f, max(nb.gap_front[k], MIN_ROOM_M)) > (
                     cp.goal_b_safe_mps2) and v_max >= nb.v_front[k] + cp.seek_dv_mps:
                 return np.inf
-            return max(nb.v_front[k] - max(cp.seek_dv_mps, shortfall / cp.goal_seek_time_s), 0.0)
+            return max(nb.v_front[k] - _drop_dv(shortfall, cp), 0.0)
         if not lane_checks(nb, k, v_ego, cp, True, cp.goal_b_safe_mps2)[FRONT_CLOSING]:
             room = max(nb.gap_front[k] - cp.safe_gap_min_m, MIN_ROOM_M)
             return nb.v_front[k] + 0.9 * math.sqrt(2.0 * cp.goal_b_safe_mps2 * room)
     if not math.isfinite(nb.gap_rear[k]) or v_max >= nb.v_rear[k] + cp.seek_dv_mps:
         return np.inf
     shortfall = nb.gap_rear[k] + cp.safe_gap_min_m  # the bumper gap to give up, and a gap more
-    return max(nb.v_rear[k] - max(cp.seek_dv_mps, shortfall / cp.goal_seek_time_s), 0.0)
+    return max(nb.v_rear[k] - _drop_dv(shortfall, cp), 0.0)
+
+
+@_jit
+def _drop_dv(shortfall_m, cp):
+    """How much slower than a car the ego drops back to open `shortfall_m` [m] of gap: the
+    shortfall over `goal_seek_time_s`, at least `seek_dv_mps` [m/s]."""
+    return max(cp.seek_dv_mps, shortfall_m / cp.goal_seek_time_s)
 
 
 @_jit
