@@ -217,6 +217,11 @@ class ControllerParams(_Validated):
     route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
                                                     "and curves, this time x speed [s]")
     route_horizon_min_m: float = _p(25.0, 1.0, 300.0, doc="route: ... and at least this far [m]")
+    conflict_lookahead_s: float = _p(
+        3.0, 0.0, 10.0, doc="route: a car whose field covers a path sample asks nothing if it "
+                            "will have passed it, clear of it, by the time the ego (going on as "
+                            "its speed loop drives it) gets there, up to this far ahead in time "
+                            "(step.clear_by_then); 0 = judged where the car is now [s]")
     lateral_accel_max_mps2: float = _p(4.0, 0.0, 20.0, strict=True,
                                        doc="route: a curve's speed keeps v^2 x curvature under "
                                            "this [m/s^2]")

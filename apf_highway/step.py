@@ -50,6 +50,9 @@ CORRIDOR_RAMP_M = 0.5
 `corridor_margin_m` [m]."""
 MIN_ROOM_M = 0.1
 """Floor of the room left to stop in, so the braking need stays finite [m]."""
+LEADER_MOVING_ON_MPS = 1.0
+"""On a route, a leader moving on along the path faster than this is followed through a hold
+line, not held short of [m/s]."""
 MIN_STEER_SPEED_MPS = 1.0
 """Steering and the pursuit look-ahead treat slower speeds as this [m/s]."""
 MAX_HEADING_OFFSET_RAD = math.pi / 4
@@ -1165,14 +1168,58 @@ def route_speed(path, j_e, j_end, s_e, v_cap, cp):
 
 
 @_jit
-def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, buffer_s, shape, fp, cp):
+def min_buffer_s(v_mps, fp):
+    """The minimum buffer's semi-axis along the path for an ego at speed v_mps [m/s]: [m]."""
+    return fp.buffer_s_m + fp.buffer_headway_s * max(v_mps, 0.0)
+
+
+@_jit
+def arrival_plan(path, j_e, j_end, s_e, v_s, v_top, dt, rp, cp):
+    """When and how fast the ego reaches each path sample j_e+1 .. j_end if it goes on as the
+    speed loop drives it (min(a_max, k_speed (v_top - v)) from v_s [m/s], stepped at dt [s]):
+    two arrays over the path's samples, time [s] (capped at `conflict_lookahead_s`) and speed
+    [m/s]. With a lookahead of 0 every time is 0 and every speed v_s: the ego as it is now."""
+    t_at = np.zeros(path.shape[0])
+    v_at = np.full(path.shape[0], v_s)
+    t, x, v = 0.0, 0.0, v_s
+    for j in range(j_e + 1, j_end + 1):
+        while x < path[j, PATH_S] - s_e and t < cp.conflict_lookahead_s:
+            v_next = max(v + min(cp.a_max_mps2, rp.k_speed * (v_top - v)) * dt, 0.0)
+            x += 0.5 * (v + v_next) * dt
+            v, t = v_next, t + dt
+        t_at[j], v_at[j] = min(t, cp.conflict_lookahead_s), v
+    return t_at, v_at
+
+
+@_jit
+def clear_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
+    """Whether a car at (ox, oy) [m] moving at (ovx, ovy) [m/s] in a straight line will have
+    passed path sample j, and be clear of it, by the time t_s [s] the ego reaches it at v_mps
+    [m/s] along the path: its closest approach to the sample comes before t_s, and its field
+    there and then (the ego's minimum buffer grown with v_mps) does not cover the sample. (A
+    car that would come by after the ego is not judged on its straight line: it may turn.)"""
+    dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
+    if dx * ovx + dy * ovy >= t_s * (ovx * ovx + ovy * ovy):
+        return False  # not past its closest approach to the sample by then
+    px, py = ox + ovx * t_s, oy + ovy * t_s
+    h = path[j, PATH_HEADING]
+    rs, rd, vs, vd = in_frame(px, py, ovx, ovy, path[j, PATH_X], path[j, PATH_Y], h)
+    geo = one_geometry(shape, vs, vd, v_mps, 0.0, fp)
+    return crossing_eta(rs, rd, o_heading - h, geo, min_buffer_s(v_mps, fp), fp) >= 1.0
+
+
+@_jit
+def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, cp):
     """What the cars ask of the ego's speed on its path, and their lateral force at the ego.
 
     Each car's field (`crossing_eta`) is evaluated at the ego and on the path ahead (samples
     j_e+1 .. j_end), each sample as the ego would be there: moving along the path at its speed
     now (so `focal-relative` uses the relative velocity of the car and that ego). The first
-    sample inside the car's field (eta < 1) is the car's conflict point. A car with a conflict
-    point brakes the ego by its depth at the ego (push, as for a car in the path on a
+    sample inside the car's field (eta < 1) is the car's conflict point, unless the car will be
+    clear of it by the time the ego gets there (`clear_by_then`, at the times t_at and speeds
+    v_at of `arrival_plan`; not for a car on the ego's own path ahead, a leader, whose motion is
+    the closing speed's business). A car with a
+    conflict point brakes the ego by its depth at the ego (push, as for a car in the path on a
     highway) and asks it to stop `brake_gap_min_m` short of that point, or of the start of
     the point's lane while the ego's front has not reached it (hold short of a junction or a
     ring rather than stop inside it; once there, it holds), if it closes on it (the
@@ -1193,12 +1240,16 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, buffer_s, shape, fp, cp
         ovx, ovy = obs[i, 3] + evx, obs[i, 4] + evy
         o_heading = math.atan2(obs[i, 6], obs[i, 5])
         j_i, s_i, d_i = path_coords(ox, oy, path, -1)
-        if s_i < s_e and abs(d_i) < path[j_i, PATH_WIDTH]:
+        on_path = abs(d_i) < path[j_i, PATH_WIDTH]
+        if s_i < s_e and on_path:
             continue  # a follower on the ego's own path
+        _, _, along, across = in_frame(ox, oy, ovx, ovy, ox, oy, path[j_i, PATH_HEADING])
+        leader = on_path and along > abs(across)  # ahead, and moving on along the path
         # at the ego: the lateral force (lane-frame gap, as on a highway) and the depth
         rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, ex, ey, h_e)
         geo = one_geometry(shape, vs, vd, v_s, v_d, fp)
         extent_s, extent_d = footprint_extents(o_heading - h_e, fp)
+        buffer_s = min_buffer_s(v_s, fp)
         _, _, grad_d = gap_eta(rs, rd, extent_s, extent_d, geo, buffer_s, fp)
         phi = repulsion_intensity(crossing_eta(rs, rd, o_heading - h_e, geo, buffer_s, fp))
         force_d += fp.k_rep * phi * grad_d
@@ -1210,21 +1261,26 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, buffer_s, shape, fp, cp
             h = path[j, PATH_HEADING]
             rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y], h)
             geo = one_geometry(shape, vs, vd, v_s, 0.0, fp)
-            if crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp) < 1.0:
-                ahead = path[j, PATH_S] - s_e
-                # hold short of the lane the conflict is on while the ego has not entered it
-                # (a junction's or a ring's lane), else of the point itself
-                entry = path[j, PATH_LANE_START] - s_e - front_m
-                stop = entry if entry > 0 else ahead
-                nearest = min(nearest, stop)
-                push -= phi
-                closing = v_s - max(vs, 0.0)  # a car coming towards the point: stop short
-                room = stop - cp.brake_gap_min_m
-                if room <= MIN_ROOM_M and (entry > 0 or closing > 0):
-                    need = min(need, -cp.b_max_mps2)  # at the hold line: hold, no creeping on
-                elif closing > 0:
-                    need = min(need, -braking_need(closing, room))
-                break
+            if crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp) >= 1.0:
+                continue
+            if t_at[j] > 0.0 and not leader and clear_by_then(
+                    ox, oy, ovx, ovy, o_heading, path, j, t_at[j], v_at[j], shape, fp):
+                continue
+            ahead = path[j, PATH_S] - s_e
+            # hold short of the lane the conflict is on while the ego has not entered it
+            # (a junction's or a ring's lane), else of the point itself
+            entry = path[j, PATH_LANE_START] - s_e - front_m
+            stop = entry if entry > 0 else ahead
+            closing = v_s - max(vs, 0.0)  # a car coming towards the point: stop short
+            nearest = min(nearest, stop)
+            push -= phi
+            room = stop - cp.brake_gap_min_m
+            moving_on = leader and vs > LEADER_MOVING_ON_MPS  # followed, not held short of
+            if room <= MIN_ROOM_M and ((entry > 0 and not moving_on) or closing > 0):
+                need = min(need, -cp.b_max_mps2)  # at the hold line: hold, no creeping on
+            elif closing > 0:
+                need = min(need, -braking_need(closing, room))
+            break
     return push, need, force_d, nearest
 
 
@@ -1244,8 +1300,7 @@ def route_frame(obs, path, hint, fp, cp):
     j_end = j_e
     while j_end + 1 < path.shape[0] and path[j_end + 1, PATH_S] - s_e <= horizon:
         j_end += 1
-    buffer_s = fp.buffer_s_m + fp.buffer_headway_s * max(v_s, 0.0)
-    return j_e, s_e, d_e, h_e, v_s, v_d, j_end, buffer_s
+    return j_e, s_e, d_e, h_e, v_s, v_d, j_end, min_buffer_s(v_s, fp)
 
 
 @_jit
@@ -1260,11 +1315,11 @@ def route_step(obs, path, config, state, field, road, controller):
     cf, st = config[0], state[0]
     heading = math.atan2(obs[0, 6], obs[0, 5])
     speed = math.sqrt(obs[0, 3] * obs[0, 3] + obs[0, 4] * obs[0, 4])
-    j_e, s_e, d_e, h_e, v_s, v_d, j_end, buffer_s = route_frame(obs, path, st.path_index, fp,
-                                                                 cp)
-    push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
-                                             buffer_s, cf.shape, fp, cp)
+    j_e, s_e, d_e, h_e, v_s, v_d, j_end, _ = route_frame(obs, path, st.path_index, fp, cp)
     v_des = route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)
+    t_at, v_at = arrival_plan(path, j_e, j_end, s_e, v_s, v_des, cf.dt_s, rp, cp)
+    push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at,
+                                             v_at, cf.shape, fp, cp)
     accel = longitudinal(v_s, v_des, push, need, 0.0, st.accel_mps2, cf.dt_s, rp, cp)
     st.accel_mps2 = accel
     half_width = path[j_e, PATH_WIDTH] / 2

@@ -21,6 +21,7 @@ from apf_highway.highway import staged_route_scene
 from apf_highway.params import Params
 from apf_highway.plotting import subplots
 
+DT_S = 1 / 15  # the policy period the controller runs at on roundabout-v0 [s]
 EGO = (("ser", "ses", 0), 125.0, 8.0)
 CAR = (("we", "sx", 1), 10.0, 10.0, "exr")  # the staged test's 10 m/s circulating car
 
@@ -99,9 +100,12 @@ def main() -> int:
 def _first_conflict(obs, table, shape, params):
     """(x, y of the first path sample inside the car's field, x, y of the point held short of)
     by `step.conflicts` with this observation (ego and car only), or None."""
-    fp, cp = params.field.record[0], params.controller.record[0]
+    fp, rp, cp = (params.field.record[0], params.road.record[0],
+                  params.controller.record[0])
     j_e, s_e, _, h_e, v_s, v_d, j_end, buffer_s = step.route_frame(obs, table, -1, fp, cp)
-    _, _, _, hold = step.conflicts(obs[:2], table, j_e, j_end, s_e, v_s, v_d, h_e, buffer_s,
+    v_top = step.route_speed(table, j_e, j_end, s_e, cp.v_des_mps, cp)
+    t_at, v_at = step.arrival_plan(table, j_e, j_end, s_e, v_s, v_top, DT_S, rp, cp)
+    _, _, _, hold = step.conflicts(obs[:2], table, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at,
                                    SHAPE_CODES[shape], fp, cp)
     if not math.isfinite(hold):
         return None

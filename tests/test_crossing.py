@@ -5,6 +5,7 @@ import pytest
 
 from apf_highway.episode import drive_staged
 from apf_highway.fields import SHAPES
+from apf_highway.params import Params
 
 pytestmark = pytest.mark.episode
 
@@ -62,12 +63,13 @@ def test_clear_junction_is_crossed_without_stopping(destination):
 @pytest.mark.parametrize("s", [70.0, 75.0, 80.0])
 def test_ego_yields_to_a_car_crossing_from_the_right(destination, s):
     """A car on the priority road from the right (('o3', 'ir3', 0) at s [m], 10 m/s, going
-    straight on) that reaches the junction with the ego: focal-relative holds short, lets it
-    by and does not collide."""
+    straight on) that reaches the junction with the ego: focal-relative slows from 8 m/s to
+    let it by (to 3.3-4.6 m/s: it goes on behind the car, `conflict_lookahead_s`), and does not
+    collide."""
     crashed, lowest, progress = drive("intersection-v0", JUNCTION_EGO,
                                       [(("o3", "ir3", 0), s, 10.0, "o1")], "focal-relative",
                                       {"destination": destination, "duration": 20})
-    assert not crashed and lowest < 3.0 and progress > 30.0  # and then goes on
+    assert not crashed and lowest < 5.0 and progress > 30.0  # and then goes on
 
 
 @pytest.mark.parametrize("s", [70.0, 75.0, 80.0])
@@ -79,3 +81,19 @@ def test_oncoming_car_turning_left_across_the_ego_does_not_hit_it(s):
                                  [(("o2", "ir2", 0), s, 9.0, "o3")], "focal-relative",
                                  {"destination": "o2", "duration": 20})
     assert not crashed and progress > 60.0
+
+
+def test_ego_goes_on_behind_a_car_that_crosses_ahead_of_it():
+    """A car on the priority road from the right (('o3', 'ir3', 0) at 88 m, 10 m/s) crosses the
+    junction about 2 s before the ego, going straight on, gets there: the ego judges where the
+    car will be by then (`controller.conflict_lookahead_s`), slows only a little and goes on
+    behind it; judged where the car is now, it slows to under 3 m/s."""
+    car = [(("o3", "ir3", 0), 88.0, 10.0, "o1")]
+    config = {"destination": "o2", "duration": 20}
+    crashed, lowest, progress = drive("intersection-v0", JUNCTION_EGO, car, "focal-relative",
+                                      config)
+    assert not crashed and lowest > 6.0 and progress > 60.0
+    now_only = Params().with_overrides({"controller.conflict_lookahead_s": 0.0})
+    _, lowest_now, _ = drive_staged("intersection-v0", JUNCTION_EGO, car, "focal-relative",
+                                    config, 10.0, now_only)
+    assert lowest_now < 3.0

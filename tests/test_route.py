@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from apf_highway import route, step
+from apf_highway.fields import SHAPE_CODES
 from apf_highway.highway import make_env
 from apf_highway.params import Params
 
@@ -126,3 +127,58 @@ def test_no_field_reaches_past_field_reach(shape, angle, heading, vx, vy, v_ego,
     eta = step.crossing_eta(distance * math.cos(angle), distance * math.sin(angle), heading, geo,
                             buffer_s, FP)
     assert eta >= 1.0
+
+
+def straight_path(length_m=60.0, step_m=1.0):
+    """A path table along +x from the origin, 4 m wide, no speed limit, straight."""
+    n = int(length_m / step_m) + 1
+    table = np.zeros((n, step.PATH_COLUMNS))
+    table[:, step.PATH_X] = table[:, step.PATH_S] = np.arange(n) * step_m
+    table[:, step.PATH_WIDTH] = 4.0
+    table[:, step.PATH_SPEED_LIMIT] = np.inf
+    return table
+
+
+def plan_records(lookahead_s):
+    params = Params().with_overrides({"controller.conflict_lookahead_s": lookahead_s})
+    return params.road.record[0], params.controller.record[0]
+
+
+def test_arrival_plan_without_lookahead_is_the_ego_as_it_is():
+    rp, cp = plan_records(0.0)
+    t_at, v_at = step.arrival_plan(straight_path(), 0, 40, 0.0, 3.5, 10.0, 1 / 15, rp, cp)
+    assert (t_at == 0.0).all() and (v_at == 3.5).all()
+
+
+def test_arrival_plan_follows_the_speed_loop_and_stops_at_the_lookahead():
+    """From a standstill the plan accelerates at a_max = 3 m/s^2 while k_speed (v_top - v) is
+    larger (below 5 m/s for v_top = 10 m/s): a sample 4 m ahead is reached after
+    sqrt(2 x 4 / 3) = 1.63 s, at 3 m/s^2 x 1.63 s = 4.9 m/s; the times never pass the
+    lookahead, the speeds never v_top."""
+    rp, cp = plan_records(3.0)
+    table = straight_path()
+    t_at, v_at = step.arrival_plan(table, 0, 40, 0.0, 0.0, 10.0, 1 / 150, rp, cp)
+    assert t_at[4] == pytest.approx(math.sqrt(2 * 4.0 / 3.0), abs=0.01)  # still at a_max
+    assert v_at[4] == pytest.approx(3.0 * t_at[4], abs=0.05)
+    assert (np.diff(t_at[1:41]) >= 0).all() and t_at.max() == pytest.approx(3.0)
+    assert (v_at[1:41] <= 10.0).all() and (np.diff(v_at[1:41]) >= 0).all()
+
+
+def test_a_crossing_car_is_clear_by_then_only_once_it_has_passed():
+    """A car crossing the path at x = 20 m from y = -15 m at 8 m/s reaches it at t = 1.9 s: an ego
+    that gets there at 6 s finds it gone (33 m past: beyond even the centred ellipse, whose
+    20 m reach behind a car is as long as ahead of it); one that gets there at 2 s does not."""
+    table, heading = straight_path(), math.pi / 2
+    for shape in SHAPE_CODES.values():
+        assert step.clear_by_then(20.0, -15.0, 0.0, 8.0, heading, table, 20, 6.0, 8.0, shape, FP)
+        assert not step.clear_by_then(20.0, -15.0, 0.0, 8.0, heading, table, 20, 2.0, 8.0,
+                                      shape, FP)
+
+
+def test_a_car_that_comes_by_after_the_ego_is_never_cleared_on_its_straight_line():
+    """A car 40 m from the crossing at 8 m/s passes it at 5 s, after an ego there at 2 s: it is
+    not judged clear, however far its field then stays (it may turn towards the ego)."""
+    table = straight_path()
+    for shape in SHAPE_CODES.values():
+        assert not step.clear_by_then(20.0, -40.0, 0.0, 8.0, math.pi / 2, table, 20, 2.0, 8.0,
+                                      shape, FP)
