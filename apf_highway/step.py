@@ -1217,12 +1217,13 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
     now (so `focal-relative` uses the relative velocity of the car and that ego). The first
     sample inside the car's field (eta < 1) is the car's conflict point, unless the car will be
     clear of it by the time the ego gets there (`clear_by_then`, at the times t_at and speeds
-    v_at of `arrival_plan`; not for a car on the ego's own path ahead, a leader, whose motion is
-    the closing speed's business). A car with a
-    conflict point brakes the ego by its depth at the ego (push, as for a car in the path on a
-    highway) and asks it to stop `brake_gap_min_m` short of that point, or of the start of
-    the point's lane while the ego's front has not reached it (hold short of a junction or a
-    ring rather than stop inside it; once there, it holds), if it closes on it (the
+    v_at of `arrival_plan`; not for a car on the ego's own path ahead moving on along it, a
+    leader, whose motion is the closing speed's business). A car with a conflict point brakes
+    the ego by its depth at the ego (push, as for a car in the path on a highway) and asks it
+    to stop `brake_gap_min_m` short of that point, or of the start of the point's lane while
+    the ego's front has not reached it (hold short of a junction or a ring rather than stop
+    inside it; once there, it holds; a leader faster than `LEADER_MOVING_ON_MPS` is followed
+    through, not held short of), if it closes on it (the
     closing speed: the ego's along the path less the car's along the path there, when it moves
     away along it; a car crossing or coming towards the point asks the ego to stop short of it,
     since braking cannot undo the car's own approach). Cars behind
@@ -1233,6 +1234,7 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
     push = need = force_d = 0.0
     nearest = np.inf
     front_m = fp.length_m / 2  # the ego's front bumper ahead of its centre
+    buffer_s = min_buffer_s(v_s, fp)
     for i in range(1, obs.shape[0]):
         if not is_present(obs, i):
             continue
@@ -1249,7 +1251,6 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
         rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, ex, ey, h_e)
         geo = one_geometry(shape, vs, vd, v_s, v_d, fp)
         extent_s, extent_d = footprint_extents(o_heading - h_e, fp)
-        buffer_s = min_buffer_s(v_s, fp)
         _, _, grad_d = gap_eta(rs, rd, extent_s, extent_d, geo, buffer_s, fp)
         phi = repulsion_intensity(crossing_eta(rs, rd, o_heading - h_e, geo, buffer_s, fp))
         force_d += fp.k_rep * phi * grad_d

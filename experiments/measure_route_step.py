@@ -16,16 +16,17 @@ from apf_highway.bench import parse_seeds
 from apf_highway.controller import APFController
 from apf_highway.errors import UsageError
 from apf_highway.highway import make_env
+from apf_highway.params import Params
 
 ENVS = ("highway-v0", "roundabout-v0", "intersection-v0")
 
 
-def act_times(env_id: str, seed: int, shape: str) -> list[float]:
+def act_times(env_id: str, seed: int, shape: str, params: Params | None = None) -> list[float]:
     """Wall time of every policy step of one episode [s] (the first, which builds the scene's
-    caches, left out)."""
+    caches, left out), with `params` (default: the defaults)."""
     env = make_env(env_id)
     obs, _ = env.reset(seed=seed)
-    driver = APFController(shape)
+    driver = APFController(shape, params)
     driver.reset(env)
     times, done = [], False
     while not done:
