@@ -24,12 +24,12 @@ def main() -> int:
     args = parser.parse_args()
     try:
         seeds = parse_seeds(args.seeds)
+        act_times(args.env, seeds[0], "focal-relative")  # compile / load numba's cache first
     except UsageError as exc:
         print(f"measure_lookahead_cost: {exc}", file=sys.stderr)
         return 2
     default = Params().controller.conflict_lookahead_s
     steps: dict[float, list[float]] = {0.0: [], default: []}
-    act_times(args.env, seeds[0], "focal-relative")  # compile / load numba's cache first
     for seed in seeds:
         for lookahead_s in steps:
             params = Params().with_overrides({"controller.conflict_lookahead_s": lookahead_s})
