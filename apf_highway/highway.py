@@ -34,6 +34,10 @@ TWO_WAY_DURATION_S = 40.0
 """two-way-v0's episode length when no `duration` is given [s] (its config has none; 40 s is
 highway-v0's own)."""
 OBSERVED_VEHICLES = 15
+ACCELERATION_RANGE_MPS2 = (-IDMVehicle.ACC_MAX, IDMVehicle.ACC_MAX)
+"""The ego's ContinuousAction range [m/s^2]: highway-env's own IDM cars' limit (6), where the
+action's default is 5, so that the ego can brake as hard as the car ahead of it
+(`controller.b_emergency_mps2`); the controller's own limits (a_max 3, b_max 5) are inside it."""
 
 
 def default_config(env_id: str) -> dict:
@@ -61,10 +65,11 @@ PROTECTED_KEYS = {
 def controller_config(policy_frequency: int | None = None, env_id: str | None = None) -> dict:
     """The observation and action config `APFController` needs, to merge into your own
     `gymnasium.make(env_id, config=...)`: a Kinematics observation (unnormalised, ego-relative,
-    see_behind, `OBSERVED_VEHICLES` rows of `scene.FEATURES`) and ContinuousAction (lateral only
-    on racetrack-v0, as the env's own). policy_frequency [Hz], when given, must divide the env's
-    simulation frequency (highway-env silently slows or freezes the world otherwise)."""
-    action = {"type": "ContinuousAction"}
+    see_behind, `OBSERVED_VEHICLES` rows of `scene.FEATURES`) and ContinuousAction over
+    `ACCELERATION_RANGE_MPS2` (lateral only on racetrack-v0, as the env's own). policy_frequency
+    [Hz], when given, must divide the env's simulation frequency (highway-env silently slows or
+    freezes the world otherwise)."""
+    action = {"type": "ContinuousAction", "acceleration_range": list(ACCELERATION_RANGE_MPS2)}
     if env_id == "racetrack-v0":
         action.update(longitudinal=False, lateral=True)
     config = {

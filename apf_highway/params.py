@@ -129,6 +129,12 @@ class ControllerParams(_Validated):
     v_des_mps: float = _p(30.0, 0.0, 40.0, strict=True, doc="desired speed [m/s]")
     a_max_mps2: float = _p(3.0, 0.0, 5.0, strict=True, doc="acceleration limit [m/s^2]")
     b_max_mps2: float = _p(5.0, 0.0, 5.0, strict=True, doc="braking limit [m/s^2]")
+    b_emergency_mps2: float = _p(
+        6.0, 0.0, 20.0, strict=True,
+        doc="emergency braking limit, beyond b_max only when a stop short of a car ahead needs "
+            "more than b_max (its braking need or worst-case stop); 6 is highway-env's "
+            "IDMVehicle.ACC_MAX, the other cars' own limit, and the range of the ContinuousAction "
+            "of highway.controller_config [m/s^2]")
     k_long: float = _p(2.0, 0.0, 1e3, doc="obstacle braking per unit repulsion intensity [m/s^2]")
     steer_max_rad: float = _p(math.pi / 4, 0.0, math.pi / 4, strict=True,
                               doc="steering limit [rad]")
@@ -229,6 +235,11 @@ class ControllerParams(_Validated):
                                  doc="route: slowing for a curve or speed limit ahead [m/s^2]")
 
     def _check_relations(self) -> None:
+        if self.b_emergency_mps2 < self.b_max_mps2:
+            raise UsageError(
+                f"controller.b_emergency_mps2={self.b_emergency_mps2:g} < "
+                f"controller.b_max_mps2={self.b_max_mps2:g}; allowed: b_emergency_mps2 >= "
+                "b_max_mps2")
         if self.follow_engage_mps2 >= self.b_max_mps2:
             raise UsageError(
                 f"controller.follow_engage_mps2={self.follow_engage_mps2:g} >= "

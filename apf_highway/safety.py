@@ -74,20 +74,27 @@ def at_fault(ego_p, ego_h, ego_v, other_p, other_v, lane_heading, length, width)
 
     1. stopped (slower than STOPPED_MPS), or
     2. struck from behind: the other car's centre more than half a car length behind the ego's
-       centre along the ego's heading, and the other car faster along that heading; or
-    3. struck from the side: the other car's centre more than half a car width to the side, and
+       centre along the ego's heading, the other car faster along that heading, and the ego not
+       reversing (into it); or
+    3. struck from the front while backing off: the ego reversing, and the other car's centre
+       more than half a car length ahead, coming back faster than the ego (a car rolling back
+       into it); or
+    4. struck from the side: the other car's centre more than half a car width to the side, and
        the other car closing sideways (across the lane, heading `lane_heading`) faster than the
        ego closes on it (a cut-in into the ego).
 
-    Otherwise it does: the ego's front hit something, or the ego moved sideways into a car. The
-    rule follows nuPlan's at-fault collision classes in spirit (no fault when stopped or
-    rear-ended; lateral collisions blamed on the car that moved across)."""
+    Otherwise it does: the ego's front hit something, the ego reversed into a car, or the ego
+    moved sideways into a car. The rule follows nuPlan's at-fault collision classes in spirit (no
+    fault when stopped or rear-ended; lateral collisions blamed on the car that moved across)."""
     ego_v, other_v = np.asarray(ego_v, float), np.asarray(other_v, float)
     if np.hypot(*ego_v) < STOPPED_MPS:
         return False
     forward = np.array([np.cos(ego_h), np.sin(ego_h)])
     r = np.asarray(other_p, float) - np.asarray(ego_p, float)
-    if r @ forward < -length / 2 and other_v @ forward > ego_v @ forward:
+    ego_along, other_along = ego_v @ forward, other_v @ forward
+    if r @ forward < -length / 2 and other_along > ego_along and ego_along > -STOPPED_MPS:
+        return False
+    if r @ forward > length / 2 and ego_along < 0 and other_along < ego_along:
         return False
     across = np.array([-np.sin(lane_heading), np.cos(lane_heading)])
     r_d = r @ across

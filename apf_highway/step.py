@@ -53,6 +53,9 @@ MIN_ROOM_M = 0.1
 LEADER_MOVING_ON_MPS = 1.0
 """On a route, a leader moving on along the path faster than this is followed through a hold
 line, not held short of [m/s]."""
+ROLLBACK_RANGE_M = 8.0
+"""A car ahead rolling back at the ego is backed off from when its bumper gap is under this
+(`reverse_floor`; highway-env's jams stop cars 2-5 m apart) [m]."""
 MIN_STEER_SPEED_MPS = 1.0
 """Steering and the pursuit look-ahead treat slower speeds as this [m/s]."""
 MAX_HEADING_OFFSET_RAD = math.pi / 4
@@ -415,6 +418,31 @@ def path_terms(ego_sd, v_s, obs_sd, obs_v, eta, d_target, fp, cp):
             if cp.worst_case_following:
                 stop = max(stop, worst_case_need(v_s, obs_v[i, 0], room, cp.leader_brake_mps2))
     return push, need, stop
+
+
+@_jit
+def reverse_floor(ego_sd, obs_sd, obs_v, fp, cp):
+    """The lowest speed along the lane [m/s, <= 0] the ego may brake down to: 0 (it never
+    reverses), unless the nearest car ahead in its path (lateral gap under `corridor_margin_m`;
+    oncoming cars, faster than `oncoming_speed_mps`, aside) comes back at it from less than
+    `ROLLBACK_RANGE_M` away (highway-env's cars integrate a negative speed when they brake at a
+    standstill: a car stopped too close to its own leader rolls back). Then the ego backs off as
+    fast as that car comes, no faster than it can stop from, braking at b_max,
+    `brake_gap_min_m` short of the nearest car behind it in its path."""
+    ahead, back, rear = np.inf, 0.0, np.inf
+    for i in range(obs_sd.shape[0]):
+        if (abs(ego_sd[1] - obs_sd[i, 1]) - fp.width_m > cp.corridor_margin_m
+                or obs_v[i, 0] < -cp.oncoming_speed_mps):  # beside, or oncoming
+            continue
+        rs = obs_sd[i, 0] - ego_sd[0]
+        if 0.0 < rs < ahead:
+            ahead, back = rs, min(obs_v[i, 0], 0.0)
+        elif rs < 0.0:
+            rear = min(rear, -rs - fp.length_m)
+    if back == 0.0 or ahead - fp.length_m > ROLLBACK_RANGE_M:
+        return 0.0
+    room = max(rear - cp.brake_gap_min_m, 0.0)
+    return -min(-back, math.sqrt(2.0 * cp.b_max_mps2 * room))
 
 
 @_jit
@@ -922,31 +950,39 @@ def desired_speed(v_mps, v_des_mps, rp):
 
 
 @_jit
-def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp):
+def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0):
     """Acceleration [m/s^2]: goal term towards v_des [m/s] + k_long x the in-path repulsion
     `push`, capped by braking authority (once the braking need `need` [m/s^2] exceeds
     `brake_engage_mps2`, brake at least that hard) and by the worst-case following limit
-    (`following_limit` of `stop` [m/s^2]); changed from the last command `last` [m/s^2] by at
-    most the jerk limit (`jerk_limited`); never below a standstill."""
+    (`following_limit` of `stop` [m/s^2]); braking beyond b_max, up to `b_emergency_mps2`, only
+    when `need` or `stop` asks more than b_max; changed from the last command `last` [m/s^2] by at
+    most the jerk limit (`jerk_limited`); never below the speed `v_floor` [m/s, <= 0:
+    `reverse_floor`], which is the desired speed when it is below 0 (backing off a car rolling
+    back: the ego keeps pace with it)."""
+    if v_floor < 0.0:
+        v_des = v_floor
     accel = desired_speed(v_s, v_des, rp) + cp.k_long * push
     accel = min(max(accel, -cp.b_max_mps2), cp.a_max_mps2, following_limit(stop, cp))
     if need < -cp.brake_engage_mps2:
         accel = min(accel, need)
-    accel = max(accel, -cp.b_max_mps2)
+    emergency = need < -cp.b_max_mps2 or stop > cp.b_max_mps2
+    accel = max(accel, -(cp.b_emergency_mps2 if emergency else cp.b_max_mps2))
     accel = jerk_limited(accel, last, need, stop, dt, cp)
-    # Never reverse: brake at most to a standstill within one policy step dt [s] (highway-env's
-    # cars keep integrating a negative speed, and a reversing ego with steering turns across the
-    # road).
-    return max(accel, min(-v_s / dt, cp.a_max_mps2))
+    # Brake at most to v_floor within one policy step dt [s] (highway-env's cars keep
+    # integrating a negative speed): a standstill unless a car ahead rolls back at the ego; a
+    # reverse beyond the floor is braked back to it at up to b_max.
+    return max(accel, min((v_floor - v_s) / dt, cp.b_max_mps2))
 
 
 @_jit
 def following_limit(stop, cp):
     """Acceleration limit [m/s^2] from the worst-case stopping need `stop` [m/s^2]
-    (`worst_case_need`): a_max up to `follow_engage_mps2`, falling linearly to -b_max at b_max
-    (the most the ego can brake), -b_max beyond."""
+    (`worst_case_need`): a_max up to `follow_engage_mps2`, falling linearly to -b_max at b_max,
+    then -stop (an emergency: braking as hard as the stop needs) down to -b_emergency."""
     if stop <= cp.follow_engage_mps2:
         return cp.a_max_mps2
+    if stop > cp.b_max_mps2:
+        return -min(stop, cp.b_emergency_mps2)
     share = min((stop - cp.follow_engage_mps2) / (cp.b_max_mps2 - cp.follow_engage_mps2), 1.0)
     return cp.a_max_mps2 - (cp.a_max_mps2 + cp.b_max_mps2) * share
 
@@ -1025,7 +1061,9 @@ def control_step(scene, config, state, field, road, controller):
         push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
                                       lane_d[target], fp, cp)
     v_des = min(v_max, speed_cap)
-    accel = longitudinal(ego_v[0], v_des, push, need, stop, st.accel_mps2, cf.dt_s, rp, cp)
+    v_floor = reverse_floor(ego_sd, scene.obs_sd, scene.obs_v, fp, cp)
+    accel = longitudinal(ego_v[0], v_des, push, need, stop, st.accel_mps2, cf.dt_s, rp, cp,
+                         v_floor)
     st.accel_mps2 = accel
     half_width = scene.lane_width_m / 2
     d_min, d_max = lane_d.min() - half_width, lane_d.max() + half_width  # road edges
@@ -1035,6 +1073,9 @@ def control_step(scene, config, state, field, road, controller):
                              scene.heading_rad, scene.lane_heading_ahead_rad, st.steering_rad,
                              cf.dt_s, cf.vehicle_length_m, fp, rp, cp,
                              cp.goal_k_lane if to_goal and cp.goal_k_lane > 0 else -1.0)
+    if ego_v[0] < 0.0:  # backing off (`reverse_floor`): the wheels go straight
+        steer = min(max(0.0, st.steering_rad - cp.steer_rate_radps * cf.dt_s),
+                    st.steering_rad + cp.steer_rate_radps * cf.dt_s)
     st.steering_rad = steer
     st.t_s += cf.dt_s
     return StepResult(current, accel, steer, target)

@@ -39,6 +39,7 @@ from apf_highway.step import worst_case_need
 WINDOW_S = 3.0
 BRAKING_DROP_MPS = 2.0
 EGO_BRAKE_MPS2 = 5.0
+BRAKE_LIMIT_MPS2 = IDMVehicle.ACC_MAX
 
 
 def crash_story(spec) -> dict | None:
@@ -59,29 +60,35 @@ def drive_to_crash(env, obs, driver) -> dict | None:
     history: deque = deque(maxlen=int(WINDOW_S * core.config["policy_frequency"]) + 1)
     story: list[dict] = []
     spawn: dict = {}
+    track: list[tuple[float, dict]] = []  # (time, every car's position) at every frame
 
     def on_frame(env, driver) -> None:
         if not spawn:  # the first call, after the driver's reset (which may replace the ego)
             spawn.update({id(v): (tuple(v.lane_index), v.position.copy(), float(v.speed))
                           for v in core.road.vehicles})
-        history.append({id(v): (tuple(v.lane_index), float(v.speed))
+        track.append((float(core.time), {id(v): v.position.copy() for v in core.road.vehicles}))
+        history.append({id(v): (tuple(v.lane_index), float(v.speed), bool(v.crashed))
                         for v in core.road.vehicles})
         if core.vehicle.crashed and not story:
-            story.append(_classify(core, core.vehicle, history, spawn))
+            story.append(_classify(core, core.vehicle, history, spawn, track))
 
     drive(env, driver, obs, on_frame)
     return story[0] if story else None
 
 
-def _classify(core, ego, history, spawn) -> dict:
+def _classify(core, ego, history, spawn, track) -> dict:
     hit = [v for v in core.road.vehicles if v is not ego and getattr(v, "crashed", False)]
     story = {"t_s": float(core.time), "ego_speed_mps": float(ego.speed), "cause": "other",
-             "other_speed_mps": float("nan"), "spawned_unsafe": False}
+             "other_speed_mps": float("nan"), "spawned_unsafe": False,
+             "other_crashed_first": False}
     if not hit:
         return story
     other = min(hit, key=lambda v: np.linalg.norm(v.position - ego.position))
     story["other_speed_mps"] = float(other.speed)
     story["spawned_unsafe"] = _spawned_unsafe(spawn, ego, other)
+    story["unavoidable"] = _unavoidable_by_braking(spawn, track, ego, other)
+    before = history[-2] if len(history) > 1 else {}
+    story["other_crashed_first"] = id(other) in before and before[id(other)][2]
     heading = np.array([np.cos(ego.heading), np.sin(ego.heading)])
     ahead = float(np.dot(other.position - ego.position, heading))
     first = history[0]
@@ -113,6 +120,31 @@ def _spawned_unsafe(spawn, ego, other) -> bool:
         ego_v, v, gap, IDMVehicle.ACC_MAX) > EGO_BRAKE_MPS2)
 
 
+def _unavoidable_by_braking(spawn, track, ego, other) -> bool:
+    """Braking at the road's limit (`BRAKE_LIMIT_MPS2`) from the first step, from its speed at
+    the reset, the ego would still have hit `other` as that car actually drove (its recorded
+    positions along the ego's lane at the reset; `other` ahead in that lane then). A hit is
+    judged as highway-env does: the bumper gap would close within the next frame at the present
+    closing rate."""
+    if id(other) not in spawn or spawn[id(other)][0] != spawn[id(ego)][0]:
+        return False
+    lane_index, ego_xy, v0 = spawn[id(ego)]
+    lane = ego.road.network.get_lane(lane_index)
+    s0 = lane.local_coordinates(ego_xy)[0]
+    t0, last_gap = track[0][0], np.inf
+    for t, positions in track:
+        if id(other) not in positions:
+            return False
+        t = min(t - t0, v0 / BRAKE_LIMIT_MPS2)  # the ego stops there
+        s_ego = s0 + v0 * t - BRAKE_LIMIT_MPS2 * t * t / 2
+        gap = lane.local_coordinates(positions[id(other)])[0] - s_ego - (
+            ego.LENGTH + other.LENGTH) / 2
+        if gap <= 0 or (np.isfinite(last_gap) and 2 * gap - last_gap <= 0):
+            return True
+        last_gap = gap
+    return False
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("bench", type=Path, help="a bench folder or its episodes.csv")
@@ -135,6 +167,8 @@ def main() -> int:
             return 1
         fault = "at fault" if float(r["crashed_at_fault"]) else "not at fault"
         spawn = ", spawned unsafe" if story["spawned_unsafe"] else ""
+        spawn += ", other crashed first" if story["other_crashed_first"] else ""
+        spawn += ", unavoidable by braking" if story["unavoidable"] else ""
         counts[(r["controller"], story["cause"], fault + spawn)] += 1
         print(f"{r['controller']} {r['env']} d={float(r['density']):g} seed {r['seed']} "
               f"{r['params']}: t={story['t_s']:.1f} s, {story['cause']}, {fault}{spawn}, ego "

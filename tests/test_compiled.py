@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from apf_highway import fields
 from apf_highway.lane_frame import to_lane_frame
-from apf_highway.params import ControllerParams, FieldParams
+from apf_highway.params import ControllerParams, FieldParams, RoadParams
 from apf_highway.scene import read_observation
 from apf_highway.step import (
     Neighbours,
@@ -17,9 +17,11 @@ from apf_highway.step import (
     is_safe,
     jerk_limited,
     lane_checks,
+    longitudinal,
     observation_frame,
     obstacle_terms,
     path_terms,
+    reverse_floor,
     stop_gap,
     worst_case_need,
 )
@@ -108,16 +110,22 @@ def test_braking_at_the_worst_case_need_stops_the_ego_behind_a_leader_braking_ha
 
 
 @given(stop=st.floats(0, 50), engage=st.floats(0, 4.9))
-def test_the_following_limit_falls_from_a_max_to_full_braking(stop, engage):
+def test_the_following_limit_falls_from_a_max_to_full_braking_then_emergency_braking(stop,
+                                                                                      engage):
     params = ControllerParams(follow_engage_mps2=engage)
     cp, a_max, b_max = params.values, params.a_max_mps2, params.b_max_mps2
+    b_emergency = params.b_emergency_mps2
     limit = following_limit(stop, cp)
-    assert -b_max <= limit <= a_max
+    assert -b_emergency <= limit <= a_max
     assert following_limit(stop + 0.1, cp) <= limit  # never asks less as the need grows
     if stop <= engage:
         assert limit == a_max
-    if stop >= b_max:
-        assert limit == -b_max
+    if stop <= b_max:
+        assert limit >= -b_max  # beyond b_max only in an emergency
+    if b_max <= stop <= b_emergency:
+        assert limit == -stop  # as hard as the stop needs
+    if stop >= b_emergency:
+        assert limit == -b_emergency
 
 
 @given(accel=st.floats(-5, 3), last=st.floats(-5, 3), urgent=st.booleans(),
@@ -208,3 +216,46 @@ def test_the_stop_gap_grows_towards_a_stopped_car_and_only_there(v_a, v_b, gap_m
         assert a == gap_min  # a moving car: the plain gap, as before
     if v_a <= 0 and blend > 0:
         assert a == max(gap_min, standstill)
+
+
+def _floor(cars, cp=None):
+    """`reverse_floor` for an ego at s = 0 in the lane centre; cars: (s, d, v_s) [m, m, m/s]."""
+    cars = np.array(cars, dtype=float).reshape(-1, 3)
+    obs_v = np.column_stack([cars[:, 2], np.zeros(len(cars))])
+    return reverse_floor(np.zeros(2), cars[:, :2].copy(), obs_v, FieldParams().values,
+                         (cp or ControllerParams()).values)
+
+
+def test_the_ego_may_back_off_only_from_a_car_rolling_back_at_it_close_ahead():
+    assert _floor([]) == 0.0
+    assert _floor([(8.0, 0.0, -1.2)]) == -1.2  # 3 m bumper gap: as fast as it comes
+    assert _floor([(8.0, 0.0, 0.0)]) == 0.0  # stopped
+    assert _floor([(20.0, 0.0, -1.2)]) == 0.0  # 15 m away (ROLLBACK_RANGE_M is 8)
+    assert _floor([(8.0, 3.5, -1.2)]) == 0.0  # in the next lane
+    assert _floor([(8.0, 0.0, -20.0)]) == 0.0  # oncoming, not rolling back
+    assert _floor([(8.0, 0.0, -1.2), (6.0, 0.0, 5.0)]) == 0.0  # the nearest car ahead moves on
+    # A car 2.5 m behind (bumper gap): room 2.5 - 2 = 0.5 m, braked at 5 m/s^2: sqrt(5) at most.
+    assert _floor([(8.0, 0.0, -2.5), (-7.5, 0.0, 0.0)]) == pytest.approx(-5 ** 0.5)
+    assert _floor([(8.0, 0.0, -1.2), (-6.5, 0.0, 0.0)]) == 0.0  # 1.5 m behind: no room
+
+
+@given(need=st.floats(-20, 0), stop=st.floats(0, 20), v=st.floats(0, 35))
+def test_braking_goes_beyond_b_max_only_in_an_emergency(need, stop, v):
+    cp = ControllerParams()
+    accel = longitudinal(v, 30.0, 0.0, need, stop, 0.0, 1 / 15, RoadParams().values, cp.values)
+    assert accel >= -cp.b_emergency_mps2 and accel >= -v * 15 - 1e-9  # no reverse
+    if need >= -cp.b_max_mps2 and stop <= cp.b_max_mps2:
+        assert accel >= -cp.b_max_mps2
+    if v * 15 >= cp.b_emergency_mps2:
+        if need <= -cp.b_emergency_mps2 or stop >= cp.b_emergency_mps2:
+            assert accel == -cp.b_emergency_mps2
+        elif need < -cp.b_max_mps2:
+            assert accel <= need
+
+
+def test_backing_off_keeps_pace_with_the_car_rolling_back():
+    cp, rp = ControllerParams().values, RoadParams().values
+    stopped = longitudinal(0.0, 30.0, 0.0, 0.0, 0.0, 0.0, 1 / 15, rp, cp, -1.2)
+    assert stopped < 0  # from a standstill, backwards
+    assert longitudinal(-1.2, 30.0, 0.0, 0.0, 0.0, 0.0, 1 / 15, rp, cp, -1.2) == 0.0  # its pace
+    assert longitudinal(-3.0, 30.0, 0.0, -4.0, 0.0, 0.0, 1 / 15, rp, cp, -1.2) > 0  # too fast

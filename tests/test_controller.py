@@ -181,6 +181,52 @@ def test_car_overlapping_the_ego_gives_a_finite_braking_action():
     env.close()
 
 
+def _rolling_back(rear_gap_m=None):
+    """The ego stopped 3 m behind a car whose own leader, a parked car, stands 0.5 m ahead of
+    it: that car's IDM brakes at a standstill and rolls back at the ego, as cars do in
+    highway-env's jams. Optionally a parked car `rear_gap_m` behind the ego. Returns the episode's
+    metrics, the ego's lowest speed [m/s], how far back the rolling car came (its lowest s [m])
+    and whether the car behind was hit."""
+    from highway_env.vehicle.kinematics import Vehicle
+
+    env, obs = staged_scene("highway-fast-v0", (1, EGO_S, 0.0), [(1, EGO_S + 8.0, 0.0)],
+                            duration_s=8)
+    road = env.unwrapped.road
+    roller = road.vehicles[1]
+    roller.target_speed = 2.0
+    lane = roller.lane
+    parked = [EGO_S + 13.5] + ([EGO_S - 5.0 - rear_gap_m] if rear_gap_m is not None else [])
+    for s in parked:
+        road.vehicles.append(Vehicle(road, lane.position(s, 0.0), lane.heading_at(s), 0.0))
+    obs = env.unwrapped.observation_type.observe()
+    seen = []
+
+    def on_frame(env_, _driver):
+        seen.append((env_.unwrapped.vehicle.speed, lane.local_coordinates(roller.position)[0]))
+
+    params = Params().with_overrides({"controller.lane_change": False,
+                                      "controller.emergency_lane_change": False})
+    metrics = drive(env, APFController("focal-relative", params), obs, on_frame)
+    rear_hit = rear_gap_m is not None and road.vehicles[-1].crashed
+    env.close()
+    speeds, roller_s = zip(*seen, strict=True)
+    return metrics, min(speeds), min(roller_s), rear_hit
+
+
+@pytest.mark.episode
+def test_the_ego_backs_off_a_car_rolling_back_at_it():
+    metrics, lowest, roller_s, _ = _rolling_back()
+    assert roller_s - 5.0 < EGO_S + 2.5  # it came back past where the ego's front stood
+    assert not metrics.crashed and lowest < -0.5
+
+
+@pytest.mark.episode
+def test_backing_off_stops_short_of_a_car_behind():
+    metrics, lowest, _, rear_hit = _rolling_back(rear_gap_m=3.0)
+    assert not rear_hit and not metrics.crashed_at_fault
+    assert lowest < 0.0  # it used the room it had
+
+
 def test_braking_stops_at_a_standstill_and_never_reverses():
     """Behind a stopped car, 0.5 m/s: the brake brings the ego exactly to rest in one policy step
     (not to -0.5 m/s); a rolling-back ego accelerates forward to rest."""

@@ -83,6 +83,8 @@ def test_projected_time_to_collision_by_hand():
     ([1.0, 2.5], [20.0, -2.0], [20.0, 0.0], False),  # a cut-in hits the ego's side
     ([1.0, 2.5], [20.0, 0.0], [20.0, 1.5], True),  # the ego swerved into a car beside it
     ([5.0, 0.0], [0.0, 0.0], [0.2, 0.0], False),  # the ego was stopped
+    ([5.0, 0.0], [-1.5, 0.0], [-0.8, 0.0], False),  # backing off, a car rolled back into it
+    ([-5.0, 0.0], [0.0, 0.0], [-1.0, 0.0], True),  # the ego reversed into a stopped car
 ])
 def test_at_fault_rule(other_p, other_v, ego_v, fault):
     assert safety.at_fault([0.0, 0.0], 0.0, ego_v, other_p, other_v, 0.0, 5.0, 2.0) is fault
