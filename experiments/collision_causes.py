@@ -9,12 +9,17 @@ ground truth, in this order:
   `BRAKING_DROP_MPS` in the window;
 - `other`.
 
-Each crash is also marked `spawned unsafe` when, at the reset, the other car was already ahead
-in the ego's lane inside the ego's worst-case stopping distance: should it brake at highway-env's
-maximum (IDMVehicle.ACC_MAX, 6 m/s^2), braking at the ego's limit (`EGO_BRAKE_MPS2`, highway-env's
-ContinuousAction range) from the first step could not stop the ego behind it
-(`step.worst_case_need` above that limit). highway-env's dense spawns place cars 1-2 m apart, and
-an IDM car spawned that close to its own leader does brake at its maximum.
+Each crash is also marked
+- `spawned unsafe` when, at the reset, the other car was already ahead in the ego's lane inside
+  the ego's worst-case stopping distance: should it brake at highway-env's maximum
+  (IDMVehicle.ACC_MAX, 6 m/s^2), braking at `EGO_BRAKE_MPS2` (the controller's b_max, 5) from
+  the first step could not stop the ego behind it (`step.worst_case_need` above that).
+  highway-env's dense spawns place cars 1-2 m apart, and an IDM car spawned that close to its
+  own leader does brake at its maximum;
+- `unavoidable by braking` when, braking at `BRAKE_LIMIT_MPS2` (6 m/s^2, the most any car on
+  the road brakes) from the first step, the ego would still have hit the other car as that car
+  actually drove (recorded);
+- `other crashed first` when the other car had crashed before it was hit (a pile-up).
 
 Prints one line per crash (seed, time, cause, at fault, speeds) and the count per controller.
 

@@ -40,6 +40,16 @@ def test_the_ego_driving_into_a_car_braking_ahead_is_leader_braking():
     # 7 m of bumper gap at 25 m/s: a stop behind a leader braking at 6 m/s^2 asks
     # 625 / (2 (7 + 625 / 12)) = 5.3 m/s^2 of the ego, more than its 5.
     assert story["spawned_unsafe"]
+    assert not story["unavoidable"]  # braking at 6 from the start keeps the 7 m
+
+
+def test_a_leader_closed_on_too_close_to_brake_for_is_unavoidable_by_braking():
+    """1.5 m of bumper gap, closing at 3 m/s on a leader that brakes at 6 m/s^2: braking as
+    hard keeps the closing speed, and the gap is gone in half a second."""
+    env, obs = staged_scene("highway-v0", (1, 100.0, 25.0), [(1, 106.5, 22.0)], duration_s=4)
+    env.unwrapped.road.vehicles[-1].target_speed = 0.0
+    story = load("collision_causes").drive_to_crash(env, obs, _Hold(brake=True))
+    assert story is not None and story["spawned_unsafe"] and story["unavoidable"]
 
 
 def test_a_leader_spawned_far_enough_to_stop_behind_is_not_spawned_unsafe():

@@ -109,6 +109,7 @@ def test_braking_at_the_worst_case_need_stops_the_ego_behind_a_leader_braking_ha
     assert gap[-1] == pytest.approx(0.0, abs=1e-6 * (1 + room + v_ego * v_ego))
 
 
+@settings(deadline=None)  # the first call compiles
 @given(stop=st.floats(0, 50), engage=st.floats(0, 4.9))
 def test_the_following_limit_falls_from_a_max_to_full_braking_then_emergency_braking(stop,
                                                                                       engage):
@@ -239,6 +240,7 @@ def test_the_ego_may_back_off_only_from_a_car_rolling_back_at_it_close_ahead():
     assert _floor([(8.0, 0.0, -1.2), (-6.5, 0.0, 0.0)]) == 0.0  # 1.5 m behind: no room
 
 
+@settings(deadline=None)  # the first call compiles
 @given(need=st.floats(-20, 0), stop=st.floats(0, 20), v=st.floats(0, 35))
 def test_braking_goes_beyond_b_max_only_in_an_emergency(need, stop, v):
     cp = ControllerParams()
