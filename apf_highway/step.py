@@ -1362,7 +1362,10 @@ def route_step(obs, path, config, state, field, road, controller):
     t_at, v_at = arrival_plan(path, j_e, j_end, s_e, v_s, v_des, cf.dt_s, rp, cp)
     push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at,
                                              v_at, cf.shape, fp, cp)
-    accel = longitudinal(v_s, v_des, push, need, 0.0, st.accel_mps2, cf.dt_s, rp, cp)
+    # b_max at most: no emergency braking on a route yet (it made the circle leave the
+    # roundabout's ring in 4 more of 100 episodes, for no fewer collisions: docs/results.md)
+    accel = longitudinal(v_s, v_des, push, max(need, -cp.b_max_mps2), 0.0, st.accel_mps2,
+                         cf.dt_s, rp, cp)
     st.accel_mps2 = accel
     half_width = path[j_e, PATH_WIDTH] / 2
     s_ahead = s_e + max(speed, MIN_STEER_SPEED_MPS) * cp.tau_pursuit_s
