@@ -31,6 +31,13 @@ def test_overrides_coerce_and_validate():
         Params().with_overrides({"field.kv": "-1"})
 
 
+def test_emergency_braking_below_the_braking_limit_is_refused():
+    with pytest.raises(UsageError, match="b_emergency_mps2 >= b_max_mps2"):
+        Params().with_overrides({"controller.b_emergency_mps2": 4})
+    at_b_max = Params().with_overrides({"controller.b_emergency_mps2": 5})
+    assert at_b_max.controller.b_emergency_mps2 == 5  # equal: no emergency braking
+
+
 def test_unknown_key_suggests_close_match():
     with pytest.raises(UsageError, match=r"did you mean field\.kv\?"):
         Params().with_overrides({"field.kvv": 1})
