@@ -1034,6 +1034,13 @@ def steering_command(d_ego, d_target, force_d, d_min, d_max, speed, heading, lan
     heading_rate = cp.kp_heading * wrap_to_pi(heading_ref - heading)
     slip = math.asin(min(max(vehicle_length / 2 / speed * heading_rate, -1.0), 1.0))
     steering = min(max(math.atan(2 * math.tan(slip)), -cp.steer_max_rad), cp.steer_max_rad)
+    return steering_rate_limited(steering, steering_prev, dt, cp)
+
+
+@_jit
+def steering_rate_limited(steering, steering_prev, dt, cp):
+    """The steering command `steering` [rad] moved from the last one by at most
+    `steer_rate_radps` x dt [s]."""
     max_step = cp.steer_rate_radps * dt
     return min(max(steering, steering_prev - max_step), steering_prev + max_step)
 
@@ -1074,8 +1081,7 @@ def control_step(scene, config, state, field, road, controller):
                              cf.dt_s, cf.vehicle_length_m, fp, rp, cp,
                              cp.goal_k_lane if to_goal and cp.goal_k_lane > 0 else -1.0)
     if ego_v[0] < 0.0:  # backing off (`reverse_floor`): the wheels go straight
-        steer = min(max(0.0, st.steering_rad - cp.steer_rate_radps * cf.dt_s),
-                    st.steering_rad + cp.steer_rate_radps * cf.dt_s)
+        steer = steering_rate_limited(0.0, st.steering_rad, cf.dt_s, cp)
     st.steering_rad = steer
     st.t_s += cf.dt_s
     return StepResult(current, accel, steer, target)

@@ -85,7 +85,7 @@ def _classify(core, ego, history, spawn, track) -> dict:
     hit = [v for v in core.road.vehicles if v is not ego and getattr(v, "crashed", False)]
     story = {"t_s": float(core.time), "ego_speed_mps": float(ego.speed), "cause": "other",
              "other_speed_mps": float("nan"), "spawned_unsafe": False,
-             "other_crashed_first": False}
+             "other_crashed_first": False, "unavoidable": False}
     if not hit:
         return story
     other = min(hit, key=lambda v: np.linalg.norm(v.position - ego.position))
