@@ -19,8 +19,9 @@ Every shape runs through the same code; only `shape` changes the obstacle field.
 Steps 2-5 are one compiled (numba) function, `step.control_step`; on straight roads step 1 joins
 it (`step.straight_step`), so a policy step is one call into compiled code. On an env with a
 destination the ego drives a route instead (`route`, `step.route_step`): each car's field is
-evaluated on the path ahead, and the cars whose field covers it ask the ego to hold short of the
-conflict; it keeps the route's lane. (Written with numpy
+evaluated on the path ahead, where the car is and where it will be when the ego gets there, and
+the cars whose field covers it ask the ego to hold short of the conflict; it keeps the route's
+lane and stops before the road's end. (Written with numpy
 calls, the same maths cost ~400 us a step, numpy's per-call overhead far above the work.)
 `APFController` is the Python face: the episode's config and state records, the road network,
 the action layout, and the step's `Decision` for videos.

@@ -25,7 +25,8 @@ from apf_highway.scene import FEATURES
 ENVS = ("highway-v0", "highway-fast-v0", "merge-v0", "roundabout-v0", "racetrack-v0",
         "intersection-v0", "exit-v0", "two-way-v0")
 ROAD_END_MARGIN_M = 10.0
-"""two-way-v0's episode ends when the ego is this close to its road's end [m]."""
+"""two-way-v0's episode ends when the ego is this close to its road's end, roundabout-v0's when
+it is this close to the end of an exit road [m]."""
 TWO_WAY_PERCEPTION_M = 800.0
 """two-way-v0's observation range [m]: its whole road. highway-env observes cars within 200 m
 (`PERCEPTION_DISTANCE`), 4 s at the 50 m/s an oncoming car closes at, too short to judge an
@@ -200,6 +201,11 @@ def _env_subclass(env_id: str, fast_sim: bool) -> type:
     if base.__name__ == "TwoWayEnv":
         members.update(_is_truncated=_truncated_at_duration_or_road_end,
                        PERCEPTION_DISTANCE=TWO_WAY_PERCEPTION_M)
+    if base.__name__ == "RoundaboutEnv":
+        def _is_truncated(self) -> bool:
+            return base._is_truncated(self) or _at_network_end(self.road.network, self.vehicle)
+
+        members["_is_truncated"] = _is_truncated
     if fast_sim:
         from apf_highway import fast_observation, fast_road
 
@@ -251,6 +257,18 @@ def _truncated_at_duration_or_road_end(self) -> bool:
     left = lane.length - s if along else s
     duration = self.config.get("duration", TWO_WAY_DURATION_S)
     return self.time >= duration or left <= ROAD_END_MARGIN_M
+
+
+def _at_network_end(network, vehicle) -> bool:
+    """Whether `vehicle` is within `ROAD_END_MARGIN_M` of the end of a lane that the network
+    does not continue: roundabout-v0's exit roads end 128 m past the ring, which a 25 s
+    episode reaches; highway-env ends its episode only at `duration`, and past a lane's end a
+    car is off the road."""
+    lane_index = vehicle.lane_index
+    if lane_index is None or lane_index[1] in network.graph:
+        return False
+    lane = network.get_lane(lane_index)
+    return lane.length - lane.local_coordinates(vehicle.position)[0] <= ROAD_END_MARGIN_M
 
 
 def simulation_frequency(env_id: str) -> int:

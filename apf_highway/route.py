@@ -22,11 +22,14 @@ from apf_highway.step import PATH_COLUMNS, path_coords
 PATH_STEP_M = 1.0
 """Spacing of the path samples [m]."""
 RUN_OUT_M = 100.0
-"""The path goes on this far past the route's end (the network's next lanes, else straight on),
-so the controller always has a path ahead [m]."""
+"""The path goes on this far past the route's end (the network's next lanes, then straight on
+at a speed limit of 0), so the controller always has a path ahead [m]."""
 RUN_OUT_MAX_TURN_RAD = math.pi / 4
 """The run-out follows a next lane only if it starts within this of the last lane's end
 heading [rad] (intersection-v0's exit road leads back into the junction otherwise)."""
+ROAD_END_SPEED_LIMIT_MPS = 0.0
+"""The speed limit of the straight run-out past the network's last lane: the road ends there,
+and the ego stops before it (`step.road_end_need`) rather than leave the road [m/s]."""
 ENV_DESTINATIONS = {"RoundaboutEnv": "nxs"}
 """Destinations highway-env hard-codes for its own ego, by env class (others read the env's
 `destination` config key)."""
@@ -160,7 +163,7 @@ def sample(network, lanes: list) -> tuple[tuple, np.ndarray, float, float]:
     h = last.heading_at(last.length)
     for s in np.arange(0.0, RUN_OUT_M + PATH_STEP_M, PATH_STEP_M):  # straight on past the end
         points.append((x + s * math.cos(h), y + s * math.sin(h), h, last.width_at(last.length),
-                       last.speed_limit or math.inf))
+                       ROAD_END_SPEED_LIMIT_MPS))
     pts = np.array(points, dtype=np.float64)
     s_path = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts[:, :2], axis=0).T))])
     lane_start = np.empty(len(points))

@@ -950,10 +950,11 @@ def desired_speed(v_mps, v_des_mps, rp):
 
 
 @_jit
-def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0):
+def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0, ramp=False):
     """Acceleration [m/s^2]: goal term towards v_des [m/s] + k_long x the in-path repulsion
     `push`, capped by braking authority (once the braking need `need` [m/s^2] exceeds
-    `brake_engage_mps2`, brake at least that hard) and by the worst-case following limit
+    `brake_engage_mps2`, brake at least that hard; below it ramped in with `ramp`: `need_limit`)
+    and by the worst-case following limit
     (`following_limit` of `stop` [m/s^2]); braking beyond b_max, up to `b_emergency_mps2`, only
     when `need` or `stop` asks more than b_max; changed from the last command `last` [m/s^2] by at
     most the jerk limit (`jerk_limited`); never below the speed `v_floor` [m/s, <= 0:
@@ -963,8 +964,7 @@ def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0):
         v_des = v_floor
     accel = desired_speed(v_s, v_des, rp) + cp.k_long * push
     accel = min(max(accel, -cp.b_max_mps2), cp.a_max_mps2, following_limit(stop, cp))
-    if need < -cp.brake_engage_mps2:
-        accel = min(accel, need)
+    accel = min(accel, need_limit(need, ramp, cp))
     emergency = need < -cp.b_max_mps2 or stop > cp.b_max_mps2
     accel = max(accel, -(cp.b_emergency_mps2 if emergency else cp.b_max_mps2))
     accel = jerk_limited(accel, last, need, stop, dt, cp)
@@ -972,6 +972,22 @@ def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0):
     # integrating a negative speed): a standstill unless a car ahead rolls back at the ego; a
     # reverse beyond the floor is braked back to it at up to b_max.
     return max(accel, min((v_floor - v_s) / dt, cp.b_max_mps2))
+
+
+@_jit
+def need_limit(need, ramp, cp):
+    """Acceleration limit [m/s^2] from the braking need `need` [m/s^2, <= 0] of a stop short of
+    a car or a conflict point (braking authority): once the need asks more than
+    `brake_engage_mps2`, the need itself (brake at least that hard). Below it, with `ramp`, a
+    limit falling linearly from a_max at no need to -brake_engage at brake_engage, so that the
+    command does not jump between a_max and -brake_engage as the need crosses the threshold (a
+    limit cycle of one policy step each); without it, none (a_max)."""
+    if need < -cp.brake_engage_mps2:
+        return need
+    if not ramp or cp.brake_engage_mps2 <= 0.0:
+        return cp.a_max_mps2
+    share = -need / cp.brake_engage_mps2
+    return cp.a_max_mps2 - (cp.a_max_mps2 + cp.brake_engage_mps2) * share
 
 
 @_jit
@@ -1070,7 +1086,7 @@ def control_step(scene, config, state, field, road, controller):
     v_des = min(v_max, speed_cap)
     v_floor = reverse_floor(ego_sd, scene.obs_sd, scene.obs_v, fp, cp)
     accel = longitudinal(ego_v[0], v_des, push, need, stop, st.accel_mps2, cf.dt_s, rp, cp,
-                         v_floor)
+                         v_floor, cp.lane_brake_ramp)
     st.accel_mps2 = accel
     half_width = scene.lane_width_m / 2
     d_min, d_max = lane_d.min() - half_width, lane_d.max() + half_width  # road edges
@@ -1248,11 +1264,19 @@ def clear_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
     dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
     if dx * ovx + dy * ovy >= t_s * (ovx * ovx + ovy * ovy):
         return False  # not past its closest approach to the sample by then
+    return eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp) >= 1.0
+
+
+@_jit
+def eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
+    """The field (`crossing_eta`) at path sample j of a car at (ox, oy) [m] moving at (ovx, ovy)
+    [m/s] in a straight line, where it will be at t_s [s], against the ego as it will be then:
+    at that sample, at v_mps [m/s] along the path, its minimum buffer grown with that speed."""
     px, py = ox + ovx * t_s, oy + ovy * t_s
     h = path[j, PATH_HEADING]
     rs, rd, vs, vd = in_frame(px, py, ovx, ovy, path[j, PATH_X], path[j, PATH_Y], h)
     geo = one_geometry(shape, vs, vd, v_mps, 0.0, fp)
-    return crossing_eta(rs, rd, o_heading - h, geo, min_buffer_s(v_mps, fp), fp) >= 1.0
+    return crossing_eta(rs, rd, o_heading - h, geo, min_buffer_s(v_mps, fp), fp)
 
 
 @_jit
@@ -1265,12 +1289,15 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
     sample inside the car's field (eta < 1) is the car's conflict point, unless the car will be
     clear of it by the time the ego gets there (`clear_by_then`, at the times t_at and speeds
     v_at of `arrival_plan`; not for a car on the ego's own path ahead moving on along it, a
-    leader, whose motion is the closing speed's business). A car with a conflict point brakes
+    leader, whose motion is the closing speed's business). With `conflict_predict`, a sample on
+    a lane the ego has not entered is also inside when the car's field covers it where the car
+    will be then (`eta_by_then`; not for a leader). A car with a conflict point brakes
     the ego by its depth at the ego (push, as for a car in the path on a highway) and asks it
     to stop `brake_gap_min_m` short of that point, or of the start of the point's lane while
     the ego's front has not reached it (hold short of a junction or a ring rather than stop
-    inside it; once there, it holds; a leader faster than `LEADER_MOVING_ON_MPS` is followed
-    through, not held short of), if it closes on it (the
+    inside it). At that stop it is held, whatever its speed, unless the car is a leader faster
+    than `LEADER_MOVING_ON_MPS` that it does not close on (followed through, not held short
+    of); short of it, it brakes if it closes on the point (the
     closing speed: the ego's along the path less the car's along the path there, when it moves
     away along it; a car crossing or coming towards the point asks the ego to stop short of it,
     since braking cannot undo the car's own approach). Cars behind
@@ -1301,35 +1328,60 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
         _, _, grad_d = gap_eta(rs, rd, extent_s, extent_d, geo, buffer_s, fp)
         phi = repulsion_intensity(crossing_eta(rs, rd, o_heading - h_e, geo, buffer_s, fp))
         force_d += fp.k_rep * phi * grad_d
-        reach = field_reach(shape, math.hypot(ovx, ovy) + abs(v_s), buffer_s, fp)
+        o_speed = math.hypot(ovx, ovy)
+        reach = field_reach(shape, o_speed + abs(v_s), buffer_s, fp)
         for j in range(j_e + 1, j_end + 1):
             dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
-            if dx * dx + dy * dy > reach * reach:
+            # hold short of the lane the conflict is on while the ego has not entered it
+            # (a junction's or a ring's lane), else of the point itself
+            entry = path[j, PATH_LANE_START] - s_e - front_m
+            # by then: where the car will be when the ego gets there, for a lane not yet
+            # entered (whether to enter it; once in, the ego clears it), and not for a leader
+            then = cp.conflict_predict and t_at[j] > 0.0 and not leader and entry > 0
+            far = reach + (o_speed * t_at[j] if then else 0.0)
+            if dx * dx + dy * dy > far * far:
                 continue  # beyond the farthest point any of its fields could reach
             h = path[j, PATH_HEADING]
             rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y], h)
             geo = one_geometry(shape, vs, vd, v_s, 0.0, fp)
             if crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp) >= 1.0:
-                continue
-            if t_at[j] > 0.0 and not leader and clear_by_then(
+                if not then or eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_at[j],
+                                           v_at[j], shape, fp) >= 1.0:
+                    continue  # not covered now, nor where the car will be by then
+            elif t_at[j] > 0.0 and not leader and clear_by_then(
                     ox, oy, ovx, ovy, o_heading, path, j, t_at[j], v_at[j], shape, fp):
                 continue
             ahead = path[j, PATH_S] - s_e
-            # hold short of the lane the conflict is on while the ego has not entered it
-            # (a junction's or a ring's lane), else of the point itself
-            entry = path[j, PATH_LANE_START] - s_e - front_m
             stop = entry if entry > 0 else ahead
             closing = v_s - max(vs, 0.0)  # a car coming towards the point: stop short
             nearest = min(nearest, stop)
             push -= phi
             room = stop - cp.brake_gap_min_m
             moving_on = leader and vs > LEADER_MOVING_ON_MPS  # followed, not held short of
-            if room <= MIN_ROOM_M and ((entry > 0 and not moving_on) or closing > 0):
+            # at the line, held unless the car is a leader moving on that the ego does not
+            # close on (held only while closing, a standing ego started off, closed and was
+            # held again: a +-a limit cycle; and it started towards a car crossing its path)
+            if room <= MIN_ROOM_M and (closing > 0 or not moving_on):
                 need = min(need, -cp.b_max_mps2)  # at the hold line: hold, no creeping on
             elif closing > 0:
                 need = min(need, -braking_need(closing, room))
             break
     return push, need, force_d, nearest
+
+
+@_jit
+def road_end_need(path, j_e, j_end, s_e, v_s, fp, cp):
+    """Braking need [m/s^2, <= 0] that stops the ego's front `brake_gap_min_m` short of where
+    the road network ends on its path (the first of the samples j_e .. j_end whose speed limit
+    is 0: `route.sample`'s run-out past the network's last lane), and holds it there; 0 when
+    the end is farther."""
+    for j in range(j_e, j_end + 1):
+        if path[j, PATH_SPEED_LIMIT] <= 0.0:
+            room = path[j, PATH_S] - s_e - fp.length_m / 2 - cp.brake_gap_min_m
+            if room <= MIN_ROOM_M:
+                return -cp.b_max_mps2  # at the road's end: hold
+            return -braking_need(max(v_s, 0.0), room)
+    return 0.0
 
 
 @_jit
@@ -1368,10 +1420,11 @@ def route_step(obs, path, config, state, field, road, controller):
     t_at, v_at = arrival_plan(path, j_e, j_end, s_e, v_s, v_des, cf.dt_s, rp, cp)
     push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at,
                                              v_at, cf.shape, fp, cp)
+    need = min(need, road_end_need(path, j_e, j_end, s_e, v_s, fp, cp))
     # b_max at most: no emergency braking on a route yet (it made the circle leave the
     # roundabout's ring in 4 more of 100 episodes, for no fewer collisions: docs/results.md)
     accel = longitudinal(v_s, v_des, push, max(need, -cp.b_max_mps2), 0.0, st.accel_mps2,
-                         cf.dt_s, rp, cp)
+                         cf.dt_s, rp, cp, ramp=cp.route_brake_ramp)
     st.accel_mps2 = accel
     half_width = path[j_e, PATH_WIDTH] / 2
     s_ahead = s_e + max(speed, MIN_STEER_SPEED_MPS) * cp.tau_pursuit_s

@@ -18,6 +18,7 @@ from apf_highway.step import (
     jerk_limited,
     lane_checks,
     longitudinal,
+    need_limit,
     observation_frame,
     obstacle_terms,
     path_terms,
@@ -127,6 +128,29 @@ def test_the_following_limit_falls_from_a_max_to_full_braking_then_emergency_bra
         assert limit == -stop  # as hard as the stop needs
     if stop >= b_emergency:
         assert limit == -b_emergency
+
+
+@settings(deadline=None)  # the first call compiles
+@given(need=st.floats(-20, 0), engage=st.floats(0.1, 4.9), ramp=st.booleans())
+def test_the_braking_need_limits_the_command_continuously_with_the_ramp(need, engage, ramp):
+    """Braking authority: beyond brake_engage the limit is the need itself; below it a_max
+    without the ramp, and with it a limit that falls from a_max at no need to -brake_engage at
+    brake_engage, continuous there and never rising as the need grows."""
+    cp = ControllerParams(brake_engage_mps2=engage).values
+    a_max = cp["a_max_mps2"]
+    limit = need_limit(need, ramp, cp)
+    assert need_limit(need - 0.01, ramp, cp) <= limit  # never asks less as the need grows
+    if need < -engage:
+        assert limit == need
+    elif not ramp:
+        assert limit == a_max
+    else:
+        assert -engage - 1e-9 <= limit <= a_max
+        assert limit == pytest.approx(a_max + (a_max + engage) * need / engage)
+    if ramp:  # continuous at the threshold
+        assert need_limit(-engage + 1e-9, ramp, cp) == pytest.approx(
+            need_limit(-engage - 1e-9, ramp, cp), abs=1e-6)
+    assert need_limit(0.0, ramp, cp) == a_max
 
 
 @given(accel=st.floats(-5, 3), last=st.floats(-5, 3), urgent=st.booleans(),

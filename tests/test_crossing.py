@@ -1,10 +1,12 @@
 """Crossing traffic on staged scenes: the ego on its route yields to a car whose field covers its
 path ahead, holds short of the ring or the junction, and goes through when the way is clear."""
 
+import numpy as np
 import pytest
 
 from apf_highway.episode import drive_staged
 from apf_highway.fields import SHAPES
+from apf_highway.highway import ROAD_END_MARGIN_M, staged_route_scene
 from apf_highway.params import Params
 
 pytestmark = pytest.mark.episode
@@ -36,15 +38,13 @@ def test_ego_yields_to_a_car_circulating_towards_its_entry(shape, car):
     assert not crashed and lowest < 4.0
 
 
-@pytest.mark.parametrize("shape", [
-    "focal-obstacle", "centred-ellipse",
-    pytest.param("focal-relative", marks=pytest.mark.xfail(strict=True, reason="known limit")),
-    pytest.param("circular", marks=pytest.mark.xfail(strict=True, reason="known limit"))])
+@pytest.mark.parametrize("shape", SHAPES)
 def test_car_whose_ring_path_curves_into_the_entry(shape):
-    """Known limit (README): a car entering the ring's quarter before the entry at 12 m/s
-    arrives with the ego, but its velocity, extrapolated in a straight line, points past the
-    entry until it is 10 m away: the focal-relative field and the circle see the conflict too
-    late and the ego is hit; the fields along the car's own velocity reach the entry in time."""
+    """A car entering the ring's quarter before the entry at 12 m/s arrives with the ego, but its
+    velocity, extrapolated in a straight line, points past the entry until it is 10 m away:
+    judged where it is, the focal-relative field and the circle saw the conflict too late and
+    the ego was hit (a strict expected failure until `controller.conflict_predict`); judged
+    also where it will be when the ego gets to the entry, every shape holds short of the ring."""
     crashed, _, _ = drive("roundabout-v0", ROUNDABOUT_EGO,
                           [(("we", "sx", 1), 0.0, 12.0, "exr")], shape, {"duration": 20},
                           seconds=6.0)
@@ -72,6 +72,25 @@ def test_ego_yields_to_a_car_crossing_from_the_right(destination, s):
     assert not crashed and lowest < 5.0 and progress > 30.0  # and then goes on
 
 
+@pytest.mark.parametrize("car_s", [60.0, 64.0])
+def test_ego_turning_left_yields_to_a_car_that_will_cross_when_it_gets_there(car_s):
+    """intersection-v0's own start: the ego 38 m before the junction at 10 m/s, turning left,
+    and a car from the left (('o1', 'ir1', 0) at car_s [m], 8 m/s, straight on to o3) whose
+    field covers the ego's path only once both are at the crossing. Judged where the car will
+    be when the ego gets there (`controller.conflict_predict`), the ego yields and then turns;
+    judged where the car is now, it enters the junction in front of the car and is hit."""
+    ego = (("o0", "ir0", 0), 62.0, 10.0)
+    car = [(("o1", "ir1", 0), car_s, 8.0, "o3")]
+    config = {"destination": "o1"}
+    crashed, lowest, progress = drive("intersection-v0", ego, car, "focal-relative", config,
+                                      seconds=15.0)
+    assert not crashed and lowest < 5.0 and progress > 60.0
+    now_only = Params().with_overrides({"controller.conflict_predict": False})
+    crashed_now, _, _ = drive_staged("intersection-v0", ego, car, "focal-relative", config,
+                                     15.0, now_only)
+    assert crashed_now
+
+
 @pytest.mark.parametrize("s", [70.0, 75.0, 80.0])
 def test_oncoming_car_turning_left_across_the_ego_does_not_hit_it(s):
     """An oncoming car turning left across the ego's straight path (('o2', 'ir2', 0) at s [m],
@@ -97,3 +116,21 @@ def test_ego_goes_on_behind_a_car_that_crosses_ahead_of_it():
     _, lowest_now, _ = drive_staged("intersection-v0", JUNCTION_EGO, car, "focal-relative",
                                     config, 10.0, now_only)
     assert lowest_now < 3.0
+
+
+def test_a_roundabout_episode_ends_before_its_exit_road_does():
+    """Past the end of roundabout-v0's exit road (('nxs', 'nxr', 0), 127.5 m, which the network
+    does not continue) a car is off the road: an ego 30 m before that end at 9 m/s, coasting,
+    has its episode truncated ROAD_END_MARGIN_M before it, still on the road."""
+    env, _ = staged_route_scene("roundabout-v0", (("nxs", "nxr", 0), 97.5, 9.0), [],
+                                {"duration": 25})
+    core = env.unwrapped
+    truncated, steps = False, 0
+    while not truncated and steps < 100:
+        _, _, _, truncated, _ = env.step(np.array([0.0, 0.0]))
+        steps += 1
+        assert core.vehicle.on_road
+    lane = core.road.network.get_lane(("nxs", "nxr", 0))
+    left = lane.length - lane.local_coordinates(core.vehicle.position)[0]
+    env.close()
+    assert truncated and steps > 10 and 0 < left <= ROAD_END_MARGIN_M

@@ -182,3 +182,141 @@ def test_a_car_that_comes_by_after_the_ego_is_never_cleared_on_its_straight_line
     for shape in SHAPE_CODES.values():
         assert not step.clear_by_then(20.0, -40.0, 0.0, 8.0, math.pi / 2, table, 20, 2.0, 8.0,
                                       shape, FP)
+
+
+def conflict_need(shape, ego_x, car, lane_start_m=20.0):
+    """(need [m/s^2], nearest [m]) that `step.conflicts` gives a standing ego at ego_x on
+    `straight_path`, whose samples from lane_start_m on belong to a lane the ego enters there
+    (a junction's), for one car (x, y, vx, vy [m, m/s]) heading along its velocity."""
+    table = straight_path()
+    table[:, step.PATH_LANE_START] = np.where(table[:, step.PATH_S] >= lane_start_m,
+                                              lane_start_m, 0.0)
+    x, y, vx, vy = car
+    h = math.atan2(vy, vx)
+    obs = np.array([[1.0, ego_x, 0.0, 0.0, 0.0, 1.0, 0.0],
+                    [1.0, x - ego_x, y, vx, vy, math.cos(h), math.sin(h)]])
+    j_e, s_e, _ = step.path_coords(ego_x, 0.0, table, -1)
+    n = len(table)
+    _, cp = plan_records(0.0)
+    _, need, _, nearest = step.conflicts(obs, table, j_e, n - 1, s_e, 0.0, 0.0, 0.0,
+                                         np.zeros(n), np.zeros(n), shape, FP, cp)
+    return need, nearest
+
+
+@pytest.mark.parametrize("shape", list(SHAPE_CODES.values()))
+@pytest.mark.parametrize("car", [(42.0, -4.0, 0.0, 1.5), (40.0, -5.0, 3.0, 2.0)],
+                         ids=["across", "at-an-angle"])
+def test_a_standing_ego_at_its_stop_inside_the_junction_is_held(shape, car):
+    """A car crossing the path ahead of an ego that has entered the junction's lane, straight
+    across at 1.5 m/s or at an angle, moving along the path at 3 m/s as it comes: once the ego
+    stands at its stop (brake_gap_min short of the conflict point) it is held at -b_max, not
+    let off because it does not close on the point at a standstill (which made a +-a_max limit
+    cycle at intersection-v0's line), nor because the car moves along its path (it is no leader
+    moving on: it comes across)."""
+    _, cp = plan_records(0.0)
+    _, nearest = conflict_need(shape, 30.0, car)
+    assert math.isfinite(nearest)  # the car's field covers the path ahead
+    held_x = 30.0 + nearest - cp["brake_gap_min_m"]  # where the ego's stop is
+    need, _ = conflict_need(shape, held_x, car)
+    assert need == -cp["b_max_mps2"]
+
+
+@pytest.mark.parametrize("shape", list(SHAPE_CODES.values()))
+def test_a_standing_ego_behind_a_car_moving_on_along_its_path_is_not_held(shape):
+    """The same standing ego, 8 m behind a car that drives away along its path at 4 m/s: a
+    leader moving on, followed rather than held (the need is the closing speed's, here 0)."""
+    need, _ = conflict_need(shape, 30.0, (38.0, 0.0, 4.0, 0.0))
+    assert need == 0.0
+
+
+def road_end_path(end_s_m=40.0):
+    """`straight_path` whose road ends at end_s_m: the samples from there on have the run-out's
+    speed limit (`route.ROAD_END_SPEED_LIMIT_MPS`)."""
+    table = straight_path()
+    table[table[:, step.PATH_S] >= end_s_m, step.PATH_SPEED_LIMIT] = (
+        route.ROAD_END_SPEED_LIMIT_MPS)
+    return table
+
+
+def test_the_road_end_asks_a_stop_short_of_it_and_holds_there():
+    """Ego centre at s, the road ends at 40 m: the stop is 40 - length/2 - brake_gap_min ahead;
+    at 9 m/s from 20 m back the need is v^2 / (2 room); out of the samples checked, none; at
+    the stop, -b_max at a standstill too."""
+    _, cp = plan_records(0.0)
+    table, n = road_end_path(), len(straight_path())
+    room = 40.0 - 20.0 - FP["length_m"] / 2 - cp["brake_gap_min_m"]
+    assert step.road_end_need(table, 20, n - 1, 20.0, 9.0, FP, cp) == pytest.approx(
+        -81.0 / (2 * room))
+    assert step.road_end_need(table, 20, 35, 20.0, 9.0, FP, cp) == 0.0  # end beyond sample 35
+    at_stop = 40.0 - FP["length_m"] / 2 - cp["brake_gap_min_m"]
+    j = int(at_stop)
+    assert step.road_end_need(table, j, n - 1, at_stop, 0.0, FP, cp) == -cp["b_max_mps2"]
+
+
+def test_the_run_out_past_the_networks_end_is_where_the_road_ends(planned):
+    """The route's lanes and the network's next lanes keep their speed limits; the straight
+    run-out beyond them, where highway-env's network ends, has the road-end limit."""
+    _, _, rt = planned
+    limit = rt.table[:, step.PATH_SPEED_LIMIT]
+    ends = np.flatnonzero(limit == route.ROAD_END_SPEED_LIMIT_MPS)
+    assert len(ends) == int(route.RUN_OUT_M / route.PATH_STEP_M) + 1
+    assert ends[0] > 0 and (np.diff(ends) == 1).all() and ends[-1] == len(limit) - 1
+    assert (limit[:ends[0]] > 0).all() and rt.table[ends[0], step.PATH_S] >= rt.end_s_m
+
+
+def test_a_car_that_will_be_at_the_crossing_covers_it_by_then():
+    """A car 40 m from the crossing at x = 20 m, coming at 8 m/s, is there at 5 s: its field
+    (every shape) covers the crossing sample then, against an ego there at 8 m/s, and not now."""
+    table = straight_path()
+    for shape in SHAPE_CODES.values():
+        now = step.eta_by_then(20.0, -40.0, 0.0, 8.0, math.pi / 2, table, 20, 0.0, 8.0, shape, FP)
+        then = step.eta_by_then(20.0, -40.0, 0.0, 8.0, math.pi / 2, table, 20, 5.0, 8.0, shape,
+                                FP)
+        assert now >= 1.0 > then
+
+
+def predicted_need(predict, ego_v=8.0):
+    """The braking need and nearest stop `step.conflicts` gives a centred-ellipse ego at x = 0 on
+    `straight_path` at ego_v [m/s], with the lookahead's arrival plan, for a car 30 m to the
+    side of the sample at x = 30 m, coming at 8 m/s: it reaches the ego's path when the ego
+    does (3.75 s), but its ellipse, 20 m along its own velocity, does not reach the path now.
+    The crossing is on a junction's lane from 20 m on."""
+    params = Params().with_overrides({"controller.conflict_predict": predict})
+    rp, cp = params.road.record[0], params.controller.record[0]
+    table = straight_path()  # a junction's lane from 20 m on, which the ego has not entered
+    table[:, step.PATH_LANE_START] = np.where(table[:, step.PATH_S] >= 20.0, 20.0, 0.0)
+    obs = np.array([[1.0, 0.0, 0.0, ego_v, 0.0, 1.0, 0.0],
+                    [1.0, 30.0, -30.0, -ego_v, 8.0, 0.0, 1.0]])  # relative to the ego
+    n = len(table)
+    t_at, v_at = step.arrival_plan(table, 0, n - 1, 0.0, ego_v, ego_v, 1 / 15, rp, cp)
+    _, need, _, nearest = step.conflicts(obs, table, 0, n - 1, 0.0, ego_v, 0.0, 0.0, t_at, v_at,
+                                         SHAPE_CODES["centred-ellipse"], FP, cp)
+    return need, nearest
+
+
+def test_a_car_that_will_cross_when_the_ego_gets_there_is_a_conflict_with_prediction():
+    """Where the car is now, its field does not cover the ego's path (no need); where it will
+    be when the ego gets there (`controller.conflict_predict`), it does, and the ego is asked
+    to brake for a stop short of the junction's lane (17.5 m: its front 2.5 m ahead of its
+    centre)."""
+    need_now, nearest_now = predicted_need(False)
+    need_then, nearest_then = predicted_need(True)
+    assert need_now == 0.0 and nearest_now == math.inf
+    assert need_then < 0.0 and nearest_then == pytest.approx(17.5)
+
+
+def test_a_car_that_will_cross_is_no_conflict_inside_the_entered_lane():
+    """The same car once the ego is inside the junction's lane (at 22 m): where the car will
+    be is not judged (the ego clears the junction rather than stop in it); where it is now
+    still is."""
+    params = Params().with_overrides({"controller.conflict_predict": True})
+    rp, cp = params.road.record[0], params.controller.record[0]
+    table = straight_path()
+    table[:, step.PATH_LANE_START] = np.where(table[:, step.PATH_S] >= 20.0, 20.0, 0.0)
+    obs = np.array([[1.0, 22.0, 0.0, 8.0, 0.0, 1.0, 0.0],
+                    [1.0, 8.0, -30.0, -8.0, 8.0, 0.0, 1.0]])
+    n = len(table)
+    t_at, v_at = step.arrival_plan(table, 22, n - 1, 22.0, 8.0, 8.0, 1 / 15, rp, cp)
+    _, need, _, nearest = step.conflicts(obs, table, 22, n - 1, 22.0, 8.0, 0.0, 0.0, t_at, v_at,
+                                         SHAPE_CODES["centred-ellipse"], FP, cp)
+    assert need == 0.0 and nearest == math.inf
