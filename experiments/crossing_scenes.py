@@ -13,6 +13,7 @@ from apf_highway.fields import SHAPES
 
 ROUNDABOUT_EGO = (("ser", "ses", 0), 125.0, 8.0)
 JUNCTION_EGO = (("o0", "ir0", 0), 80.0, 8.0)
+START_EGO = (("o0", "ir0", 0), 62.0, 10.0)  # about intersection-v0's own start
 SCENES = [  # (name, env, ego, cars, env config, seconds)
     ("roundabout, clear entry", "roundabout-v0", ROUNDABOUT_EGO, [], {}, 8.0),
     *[(f"roundabout, ring car from ('we','sx',1) s={s:g} m at {v:g} m/s", "roundabout-v0",
@@ -26,6 +27,9 @@ SCENES = [  # (name, env, ego, cars, env config, seconds)
     *[(f"junction, straight, oncoming car turning left s={s:g} m at 9 m/s", "intersection-v0",
        JUNCTION_EGO, [(("o2", "ir2", 0), s, 9.0, "o3")], {"destination": "o2"}, 10.0)
       for s in (70.0, 75.0, 80.0)],
+    *[(f"junction, left turn from the env's start, car from the left s={s:g} m at 8 m/s",
+       "intersection-v0", START_EGO, [(("o1", "ir1", 0), s, 8.0, "o3")], {"destination": "o1"},
+       15.0) for s in (56.0, 60.0, 64.0)],
 ]
 YIELD_BELOW_MPS = 4.0
 
