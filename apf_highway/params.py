@@ -224,11 +224,11 @@ class ControllerParams(_Validated):
     # at it: on routes (route step); the lane step (highways, merge, exits) keeps the switch by
     # default, its tables not rerun with the ramp (docs/tuning.md measures it there)
     route_brake_ramp: bool = True
+    lane_brake_ramp: bool = False
     # route: a path sample on a lane the ego has not entered is also a conflict where a car's
     # field will cover it when the ego gets there (the car in a straight line, at
     # conflict_lookahead_s at most: step.eta_by_then)
     conflict_predict: bool = True
-    lane_brake_ramp: bool = False
     route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
                                                     "and curves, this time x speed [s]")
     route_horizon_min_m: float = _p(25.0, 1.0, 300.0, doc="route: ... and at least this far [m]")
