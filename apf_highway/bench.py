@@ -12,6 +12,7 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 import tomllib
 from collections.abc import Iterable, Iterator
@@ -365,6 +366,8 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
             store.record(key, metrics, error)
             failed += error is not None
             progress.step(error is not None)
+            if STOP.is_set():  # a safe point: the episode is stored, nothing is half done
+                raise KeyboardInterrupt("stop requested")
         wall = time.monotonic() - t0
         write_exports(store, out, exp, baseline)
     return {"total": total, "skipped": total - len(todo), "ran": len(todo), "failed": failed,
@@ -390,6 +393,12 @@ def _worker_init() -> None:
 
 PR_SET_PDEATHSIG = 1
 """Linux prctl option: the signal a process gets when its parent dies."""
+
+
+STOP = threading.Event()
+"""Set by the CLI's SIGTERM handler while a bench runs: `run_bench` stops (KeyboardInterrupt)
+once the episode in flight is stored, rather than at whatever line the signal lands on, which
+may be inside numba's compiler or an sqlite write."""
 
 
 def _run_local(todo: list, workers: int, _address) -> Iterable:

@@ -93,7 +93,7 @@ def _check_episode_names(spec) -> None:
 
 
 def cmd_bench(args) -> int:
-    from apf_highway.bench import load_experiment, run_bench
+    from apf_highway.bench import STOP, load_experiment, run_bench
 
     flags = {"envs": args.env, "controllers": args.controllers, "seeds": args.seeds,
              "densities": args.density, "set": _sweep_pairs(args.set),
@@ -103,9 +103,14 @@ def cmd_bench(args) -> int:
     exp, options = load_experiment(args.experiment, flags)
     workers = args.workers if args.workers is not None else options.get("workers")
     backend = args.backend or options.get("backend") or "local"
-    result = run_bench(exp, Path(args.out), workers=workers, backend=backend,
-                       ray_address=args.ray_address, force=args.force, quiet=args.quiet,
-                       baseline=args.baseline or options.get("baseline"))
+    previous = signal.signal(signal.SIGTERM, lambda _signum, _frame: STOP.set())
+    try:  # SIGTERM: stop once the episode in flight is stored (Ctrl-C still stops at once)
+        result = run_bench(exp, Path(args.out), workers=workers, backend=backend,
+                           ray_address=args.ray_address, force=args.force, quiet=args.quiet,
+                           baseline=args.baseline or options.get("baseline"))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        STOP.clear()
     print(f"{result['ran']} episodes run, {result['skipped']} already done, "
           f"{result['failed']} failed, {result['wall_s']:.1f} s; tables in {args.out}")
     summary = Path(args.out) / "summary.md"
