@@ -184,13 +184,20 @@ def test_a_car_that_comes_by_after_the_ego_is_never_cleared_on_its_straight_line
                                       shape, FP)
 
 
+def junction_path(lane_start_m=20.0):
+    """`straight_path` whose samples from lane_start_m [m] on belong to a lane entered there (a
+    junction's)."""
+    table = straight_path()
+    table[:, step.PATH_LANE_START] = np.where(table[:, step.PATH_S] >= lane_start_m,
+                                              lane_start_m, 0.0)
+    return table
+
+
 def conflict_need(shape, ego_x, car, lane_start_m=20.0):
     """(need [m/s^2], nearest [m]) that `step.conflicts` gives a standing ego at ego_x on
     `straight_path`, whose samples from lane_start_m on belong to a lane the ego enters there
     (a junction's), for one car (x, y, vx, vy [m, m/s]) heading along its velocity."""
-    table = straight_path()
-    table[:, step.PATH_LANE_START] = np.where(table[:, step.PATH_S] >= lane_start_m,
-                                              lane_start_m, 0.0)
+    table = junction_path(lane_start_m)
     x, y, vx, vy = car
     h = math.atan2(vy, vx)
     obs = np.array([[1.0, ego_x, 0.0, 0.0, 0.0, 1.0, 0.0],
@@ -275,22 +282,21 @@ def test_a_car_that_will_be_at_the_crossing_covers_it_by_then():
         assert now >= 1.0 > then
 
 
-def predicted_need(predict, ego_v=8.0):
-    """The braking need and nearest stop `step.conflicts` gives a centred-ellipse ego at x = 0 on
-    `straight_path` at ego_v [m/s], with the lookahead's arrival plan, for a car 30 m to the
-    side of the sample at x = 30 m, coming at 8 m/s: it reaches the ego's path when the ego
-    does (3.75 s), but its ellipse, 20 m along its own velocity, does not reach the path now.
-    The crossing is on a junction's lane from 20 m on."""
+def predicted_need(predict, ego_x=0.0, ego_v=8.0):
+    """The braking need and nearest stop `step.conflicts` gives a centred-ellipse ego at ego_x
+    [m] on `junction_path` (a junction's lane from 20 m on) at ego_v [m/s], with the lookahead's
+    arrival plan, for a car 30 m to the side of the sample at x = 30 m, coming at 8 m/s: from
+    x = 0 it reaches the ego's path when the ego does (3.75 s), but its ellipse, 20 m along its
+    own velocity, does not reach the path now."""
     params = Params().with_overrides({"controller.conflict_predict": predict})
     rp, cp = params.road.record[0], params.controller.record[0]
-    table = straight_path()  # a junction's lane from 20 m on, which the ego has not entered
-    table[:, step.PATH_LANE_START] = np.where(table[:, step.PATH_S] >= 20.0, 20.0, 0.0)
-    obs = np.array([[1.0, 0.0, 0.0, ego_v, 0.0, 1.0, 0.0],
-                    [1.0, 30.0, -30.0, -ego_v, 8.0, 0.0, 1.0]])  # relative to the ego
-    n = len(table)
-    t_at, v_at = step.arrival_plan(table, 0, n - 1, 0.0, ego_v, ego_v, 1 / 15, rp, cp)
-    _, need, _, nearest = step.conflicts(obs, table, 0, n - 1, 0.0, ego_v, 0.0, 0.0, t_at, v_at,
-                                         SHAPE_CODES["centred-ellipse"], FP, cp)
+    table = junction_path()
+    obs = np.array([[1.0, ego_x, 0.0, ego_v, 0.0, 1.0, 0.0],
+                    [1.0, 30.0 - ego_x, -30.0, -ego_v, 8.0, 0.0, 1.0]])  # relative to the ego
+    n, j_e = len(table), int(ego_x)
+    t_at, v_at = step.arrival_plan(table, j_e, n - 1, ego_x, ego_v, ego_v, 1 / 15, rp, cp)
+    _, need, _, nearest = step.conflicts(obs, table, j_e, n - 1, ego_x, ego_v, 0.0, 0.0, t_at,
+                                         v_at, SHAPE_CODES["centred-ellipse"], FP, cp)
     return need, nearest
 
 
@@ -309,14 +315,5 @@ def test_a_car_that_will_cross_is_no_conflict_inside_the_entered_lane():
     """The same car once the ego is inside the junction's lane (at 22 m): where the car will
     be is not judged (the ego clears the junction rather than stop in it); where it is now
     still is."""
-    params = Params().with_overrides({"controller.conflict_predict": True})
-    rp, cp = params.road.record[0], params.controller.record[0]
-    table = straight_path()
-    table[:, step.PATH_LANE_START] = np.where(table[:, step.PATH_S] >= 20.0, 20.0, 0.0)
-    obs = np.array([[1.0, 22.0, 0.0, 8.0, 0.0, 1.0, 0.0],
-                    [1.0, 8.0, -30.0, -8.0, 8.0, 0.0, 1.0]])
-    n = len(table)
-    t_at, v_at = step.arrival_plan(table, 22, n - 1, 22.0, 8.0, 8.0, 1 / 15, rp, cp)
-    _, need, _, nearest = step.conflicts(obs, table, 22, n - 1, 22.0, 8.0, 0.0, 0.0, t_at, v_at,
-                                         SHAPE_CODES["centred-ellipse"], FP, cp)
+    need, nearest = predicted_need(True, ego_x=22.0)
     assert need == 0.0 and nearest == math.inf
