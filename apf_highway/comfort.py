@@ -73,34 +73,62 @@ def derivative(y: np.ndarray, dt_s: float, order: int = 1) -> np.ndarray:
     return savgol_filter(y, w, POLY_ORDER, deriv=order, delta=dt_s, axis=0, mode="interp")
 
 
-def comfort(velocity: np.ndarray, heading: np.ndarray, dt_s: float) -> Comfort:
-    """nuPlan comfort of a trajectory: world-frame velocity (n, 2) [m/s] and heading (n,) [rad]
-    sampled every dt_s [s]."""
+BOUNDS = {
+    "min_lon_accel_mps2": ("lon_accel", MIN_LON_ACCEL_MPS2, None),
+    "max_lon_accel_mps2": ("lon_accel", None, MAX_LON_ACCEL_MPS2),
+    "max_abs_lat_accel_mps2": ("lat_accel", -MAX_ABS_LAT_ACCEL_MPS2, MAX_ABS_LAT_ACCEL_MPS2),
+    "max_abs_yaw_rate_radps": ("yaw_rate", -MAX_ABS_YAW_RATE_RADPS, MAX_ABS_YAW_RATE_RADPS),
+    "max_abs_yaw_accel_radps2": ("yaw_accel", -MAX_ABS_YAW_ACCEL_RADPS2,
+                                 MAX_ABS_YAW_ACCEL_RADPS2),
+    "max_abs_lon_jerk_mps3": ("lon_jerk", -MAX_ABS_LON_JERK_MPS3, MAX_ABS_LON_JERK_MPS3),
+    "max_abs_jerk_mps3": ("jerk", None, MAX_ABS_JERK_MPS3),
+}
+"""Each extreme of `Comfort`: the signal of `signals` it is taken from and its bounds (None for
+none): the episode is comfortable when every sample of every signal lies within them."""
+
+
+def signals(velocity: np.ndarray, heading: np.ndarray, dt_s: float) -> dict:
+    """The per-sample signals nuPlan bounds, from world-frame velocity (n, 2) [m/s] and heading
+    (n,) [rad] sampled every dt_s [s]: lon_accel, lat_accel [m/s^2] (in the ego's frame),
+    yaw_rate [rad/s], yaw_accel [rad/s^2], lon_jerk and jerk (the jerk vector's magnitude)
+    [m/s^3]."""
     velocity = np.asarray(velocity, dtype=float).reshape(-1, 2)
     heading = np.unwrap(np.asarray(heading, dtype=float))
     accel = derivative(velocity, dt_s)  # world frame [m/s^2]
     jerk = derivative(velocity, dt_s, order=2)
     c, s = np.cos(heading), np.sin(heading)
     lon = accel[:, 0] * c + accel[:, 1] * s
-    lat = -accel[:, 0] * s + accel[:, 1] * c
-    yaw_rate = derivative(heading, dt_s)
-    yaw_accel = derivative(heading, dt_s, order=2)
-    lon_jerk = derivative(lon, dt_s)
+    return {"lon_accel": lon, "lat_accel": -accel[:, 0] * s + accel[:, 1] * c,
+            "yaw_rate": derivative(heading, dt_s), "yaw_accel": derivative(heading, dt_s, order=2),
+            "lon_jerk": derivative(lon, dt_s), "jerk": np.linalg.norm(jerk, axis=1)}
+
+
+def breaches(series: dict, key: str) -> np.ndarray:
+    """Where (a boolean per sample) the signal behind `Comfort` field `key` leaves its bounds."""
+    name, lo, hi = BOUNDS[key]
+    values = series[name]
+    out = np.zeros(values.shape, dtype=bool)
+    if lo is not None:
+        out |= values < lo
+    if hi is not None:
+        out |= values > hi
+    return out
+
+
+def comfort(velocity: np.ndarray, heading: np.ndarray, dt_s: float) -> Comfort:
+    """nuPlan comfort of a trajectory: world-frame velocity (n, 2) [m/s] and heading (n,) [rad]
+    sampled every dt_s [s]."""
+    series = signals(velocity, heading, dt_s)
+    lon = series["lon_accel"]
     extremes = {
         "min_lon_accel_mps2": _ext(lon, np.min), "max_lon_accel_mps2": _ext(lon, np.max),
-        "max_abs_lat_accel_mps2": _ext(np.abs(lat), np.max),
-        "max_abs_yaw_rate_radps": _ext(np.abs(yaw_rate), np.max),
-        "max_abs_yaw_accel_radps2": _ext(np.abs(yaw_accel), np.max),
-        "max_abs_lon_jerk_mps3": _ext(np.abs(lon_jerk), np.max),
-        "max_abs_jerk_mps3": _ext(np.linalg.norm(jerk, axis=1), np.max),
+        "max_abs_lat_accel_mps2": _ext(np.abs(series["lat_accel"]), np.max),
+        "max_abs_yaw_rate_radps": _ext(np.abs(series["yaw_rate"]), np.max),
+        "max_abs_yaw_accel_radps2": _ext(np.abs(series["yaw_accel"]), np.max),
+        "max_abs_lon_jerk_mps3": _ext(np.abs(series["lon_jerk"]), np.max),
+        "max_abs_jerk_mps3": _ext(series["jerk"], np.max),
     }
-    ok = (extremes["min_lon_accel_mps2"] >= MIN_LON_ACCEL_MPS2
-          and extremes["max_lon_accel_mps2"] <= MAX_LON_ACCEL_MPS2
-          and extremes["max_abs_lat_accel_mps2"] <= MAX_ABS_LAT_ACCEL_MPS2
-          and extremes["max_abs_yaw_rate_radps"] <= MAX_ABS_YAW_RATE_RADPS
-          and extremes["max_abs_yaw_accel_radps2"] <= MAX_ABS_YAW_ACCEL_RADPS2
-          and extremes["max_abs_lon_jerk_mps3"] <= MAX_ABS_LON_JERK_MPS3
-          and extremes["max_abs_jerk_mps3"] <= MAX_ABS_JERK_MPS3)
+    ok = not any(breaches(series, key).any() for key in BOUNDS)
     return Comfort(**extremes, comfortable=bool(ok))
 
 

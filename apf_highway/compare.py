@@ -104,6 +104,16 @@ def load_rows(path) -> list[dict]:
     return rows
 
 
+def select_rows(path, keep, controllers: str | None = None) -> list[dict]:
+    """The `load_rows` of path for which keep(row) holds, of the given controllers only
+    (comma-separated; None for all), sorted by controller, env, density, params and seed: the
+    episodes a diagnostic script reruns."""
+    wanted = set(controllers.split(",")) if controllers else None
+    rows = [r for r in load_rows(path) if keep(r) and (wanted is None or r["controller"] in wanted)]
+    return sorted(rows, key=lambda r: (r["controller"], r["env"], float(r["density"]),
+                                       r["params"], int(r["seed"])))
+
+
 def verdict(row: dict, alpha: float = 0.05) -> str:
     """Words for one comparison row: which way the difference goes, or that n seeds cannot
     tell (p >= alpha)."""

@@ -35,7 +35,7 @@ import numpy as np
 from highway_env.vehicle.behavior import IDMVehicle
 
 from apf_highway.bench import spec_from_row
-from apf_highway.compare import load_rows
+from apf_highway.compare import select_rows
 from apf_highway.episode import drive, make_driver
 from apf_highway.errors import UsageError
 from apf_highway.highway import make_env
@@ -156,14 +156,10 @@ def main() -> int:
     parser.add_argument("--controllers", help="only these (comma-separated)")
     args = parser.parse_args()
     try:
-        rows = load_rows(args.bench)
+        crashed = select_rows(args.bench, lambda r: float(r["crashed"]), args.controllers)
     except UsageError as exc:
         print(f"collision_causes: {exc}", file=sys.stderr)
         return 2
-    wanted = set(args.controllers.split(",")) if args.controllers else None
-    crashed = sorted((r for r in rows if float(r["crashed"]) and (
-        wanted is None or r["controller"] in wanted)),
-        key=lambda r: (r["controller"], r["env"], float(r["density"]), int(r["seed"])))
     counts: Counter = Counter()
     for r in crashed:
         story = crash_story(spec_from_row(r))

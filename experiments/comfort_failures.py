@@ -1,4 +1,5 @@
-"""Which of nuPlan's comfort bounds the episodes of a bench break, per controller.
+"""Which of nuPlan's comfort bounds the episodes of a bench break, per controller, env, density
+and parameter setting (one line each; an episode may break several).
 
     python experiments/comfort_failures.py docs/highway_metrics/episodes.csv
 """
@@ -8,16 +9,6 @@ import sys
 from collections import Counter
 
 from apf_highway import comfort
-
-BOUNDS = {
-    "min_lon_accel_mps2": (comfort.MIN_LON_ACCEL_MPS2, None),
-    "max_lon_accel_mps2": (None, comfort.MAX_LON_ACCEL_MPS2),
-    "max_abs_lat_accel_mps2": (None, comfort.MAX_ABS_LAT_ACCEL_MPS2),
-    "max_abs_yaw_rate_radps": (None, comfort.MAX_ABS_YAW_RATE_RADPS),
-    "max_abs_yaw_accel_radps2": (None, comfort.MAX_ABS_YAW_ACCEL_RADPS2),
-    "max_abs_lon_jerk_mps3": (None, comfort.MAX_ABS_LON_JERK_MPS3),
-    "max_abs_jerk_mps3": (None, comfort.MAX_ABS_JERK_MPS3),
-}
 
 
 def main(argv=None) -> int:
@@ -31,17 +22,21 @@ def main(argv=None) -> int:
     except OSError as exc:
         print(f"comfort_failures: cannot read {argv[0]}: {exc.strerror}", file=sys.stderr)
         return 2
-    episodes, broken = Counter(), Counter()
+    episodes, broken, comfortable = Counter(), Counter(), Counter()
     for r in rows:
-        episodes[r["controller"]] += 1
-        for key, (lo, hi) in BOUNDS.items():
+        group = (r["controller"], r["env"], float(r["density"]), r["params"])
+        episodes[group] += 1
+        comfortable[group] += r["comfortable"] in ("1", "True")
+        for key, (_, lo, hi) in comfort.BOUNDS.items():
             value = float(r[key])
             if (lo is not None and value < lo) or (hi is not None and value > hi):
-                broken[(r["controller"], key)] += 1
-    for controller in sorted(episodes):
-        parts = [f"{key} {broken[(controller, key)]}" for key in BOUNDS
-                 if broken[(controller, key)]]
-        print(f"{controller} ({episodes[controller]} episodes): {', '.join(parts) or 'none'}")
+                broken[(group, key)] += 1
+    for group in sorted(episodes):
+        controller, env, density, params = group
+        parts = [f"{key} {broken[(group, key)]}" for key in comfort.BOUNDS if broken[(group, key)]]
+        setting = "" if params in ("", "{}") else f" {params}"
+        print(f"{controller} {env} d={density:g}{setting} ({episodes[group]} episodes, "
+              f"{comfortable[group]} comfortable): {', '.join(parts) or 'none'}")
     return 0
 
 

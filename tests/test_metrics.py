@@ -5,7 +5,7 @@ import pytest
 from highway_env.vehicle.kinematics import Vehicle
 
 from apf_highway import comfort, safety
-from apf_highway.compare import paired_comparisons
+from apf_highway.compare import paired_comparisons, select_rows
 from apf_highway.episode import drive
 from apf_highway.highway import staged_scene
 from apf_highway.stats import mcnemar_exact_p, mean_interval, signed_rank_p
@@ -156,3 +156,16 @@ def test_paired_comparisons_pair_by_seed_and_count_discordant_pairs():
     assert (crashed["only_controller"], crashed["only_baseline"]) == (2, 1)
     assert crashed["p_value"] == pytest.approx(1.0)
     assert paired_comparisons(rows, "idm-mobil") == []  # no baseline in the rows
+
+
+def test_select_rows_keeps_the_asked_rows_of_the_asked_controllers_in_order(tmp_path):
+    path = tmp_path / "episodes.csv"
+    lines = ["controller,env,density,params,seed,crashed"]
+    lines += [f"{c},highway-v0,{d},{{}},{s},{int(s % 2 == 0)}"
+              for c in ("b", "a") for d in (2.0, 1.0) for s in (11, 3, 2)]
+    path.write_text("\n".join(lines) + "\n")
+    rows = select_rows(path, lambda r: r["crashed"] == "1", "a")
+    assert [(r["controller"], r["density"], r["seed"]) for r in rows] == [
+        ("a", "1.0", "2"), ("a", "2.0", "2")]
+    assert len(select_rows(path, lambda r: True)) == 12
+    assert [r["seed"] for r in select_rows(path, lambda r: True, "b")[:3]] == ["2", "3", "11"]

@@ -1,0 +1,110 @@
+"""When each nuPlan comfort bound breaks: reruns every uncomfortable episode of a bench folder
+(or its episodes.csv) and prints, per bound, the times [s] at which its signal leaves the bound
+(one time per stretch out of it), each marked `*` when the ego's lane (highway-env's nearest
+lane) changed within `CHANGE_WINDOW_S` of it, and `spawn` for a stretch that begins within the
+first `SPAWN_S`. A count per controller and bound follows: all stretches, at the spawn, near a
+lane change.
+
+    python experiments/comfort_breaches.py BENCH_DIR|EPISODES.csv [--controllers a,b]
+"""
+
+import argparse
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from apf_highway import comfort
+from apf_highway.bench import spec_from_row
+from apf_highway.compare import select_rows
+from apf_highway.episode import drive, make_driver
+from apf_highway.errors import UsageError
+from apf_highway.highway import make_env
+
+CHANGE_WINDOW_S = 1.0
+SPAWN_S = 1.0
+
+
+def trajectory(spec) -> tuple[np.ndarray, np.ndarray, list, float]:
+    """Rerun one episode: the ego's world velocity and heading after every policy step, its
+    lane at each, and the policy period [s] (the samples the metrics recorder takes)."""
+    env = make_env(spec.env, density=spec.density, env_config=spec.env_config,
+                   stock_sim=spec.stock_sim)
+    velocity, heading, lanes = [], [], []
+
+    def on_frame(env, driver) -> None:
+        ego = env.unwrapped.vehicle
+        velocity.append(np.array(ego.velocity, dtype=float))
+        heading.append(float(ego.heading))
+        lanes.append(tuple(ego.lane_index))
+
+    try:
+        obs, _ = env.reset(seed=spec.seed)
+        drive(env, make_driver(spec.controller, spec.params), obs, on_frame)
+        dt = 1.0 / env.unwrapped.config["policy_frequency"]
+    finally:
+        env.close()
+    # the first frame is the reset; the recorder samples after each step
+    return np.array(velocity[1:]), np.array(heading[1:]), lanes[1:], dt
+
+
+def stretches(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) sample of each run of True in mask."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return []
+    cuts = np.flatnonzero(np.diff(idx) > 1)
+    starts = np.concatenate(([idx[0]], idx[cuts + 1]))
+    ends = np.concatenate((idx[cuts], [idx[-1]]))
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def near_change(lanes: list, first: int, last: int, window: int) -> bool:
+    """The lane changed between samples first - window and last + window."""
+    seen = lanes[max(first - window, 0):last + window + 1]
+    return len(set(seen)) > 1
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("bench", type=Path, help="a bench folder or its episodes.csv")
+    parser.add_argument("--controllers", help="only these (comma-separated)")
+    args = parser.parse_args()
+    try:
+        rows = select_rows(args.bench, lambda r: r["comfortable"] not in ("1", "True"),
+                           args.controllers)
+    except UsageError as exc:
+        print(f"comfort_breaches: {exc}", file=sys.stderr)
+        return 2
+    counts: Counter = Counter()
+    for r in rows:
+        velocity, heading, lanes, dt = trajectory(spec_from_row(r))
+        series = comfort.signals(velocity, heading, dt)
+        window = int(round(CHANGE_WINDOW_S / dt))
+        parts = []
+        for key in comfort.BOUNDS:
+            marks = []
+            for first, last in stretches(comfort.breaches(series, key)):
+                spawn = first * dt < SPAWN_S
+                change = near_change(lanes, first, last, window)
+                counts[(r["controller"], key, "all")] += 1
+                counts[(r["controller"], key, "spawn")] += spawn
+                counts[(r["controller"], key, "change")] += change
+                marks.append(f"{first * dt:.1f}{'*' if change else ''}{' spawn' if spawn else ''}")
+            if marks:
+                parts.append(f"{key} at {', '.join(marks)}")
+        print(f"{r['controller']} {r['env']} d={float(r['density']):g} seed {r['seed']} "
+              f"{r['params']}: {'; '.join(parts) or 'none on the rerun'}")
+    print(f"{len(rows)} uncomfortable episodes")
+    for controller in sorted({c for c, _, _ in counts}):
+        for key in comfort.BOUNDS:
+            if counts[(controller, key, "all")]:
+                print(f"  {controller}: {key} {counts[(controller, key, 'all')]} stretches, "
+                      f"{counts[(controller, key, 'spawn')]} at the spawn, "
+                      f"{counts[(controller, key, 'change')]} near a lane change")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
