@@ -188,6 +188,15 @@ class ControllerParams(_Validated):
     jerk_max_mps3: float = _p(
         0.0, 0.0, 1e3, doc="the acceleration command changes by at most this; 0 = no limit "
                            "[m/s^3]")
+    follow_brake_max_mps2: float = _p(
+        20.0, 0.0, 20.0, doc="worst-case following brakes at most this hard (the stop behind a "
+                            "leader that might brake; the braking need for the closing now is "
+                            "not capped, and the jerk limit still never holds it back); at or "
+                            "above b_emergency, no cap [m/s^2]")
+    lat_jerk_max_mps3: float = _p(
+        0.0, 0.0, 1e3, doc="the steering rate is capped where the bicycle's lateral jerk would "
+                           "exceed this at the ego's speed (step.lateral_jerk_rate); 0 = no cap "
+                           "[m/s^3]")
     urgent_brake_mps2: float = _p(
         4.0, 0.0, 5.0, doc="jerk limit: braking is not held back once a stop short of a car "
                            "ahead needs more than this [m/s^2]")

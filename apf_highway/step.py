@@ -998,9 +998,10 @@ def following_limit(stop, cp):
     if stop <= cp.follow_engage_mps2:
         return cp.a_max_mps2
     if stop > cp.b_max_mps2:
-        return -min(stop, cp.b_emergency_mps2)
+        return -min(stop, cp.b_emergency_mps2, cp.follow_brake_max_mps2)
     share = min((stop - cp.follow_engage_mps2) / (cp.b_max_mps2 - cp.follow_engage_mps2), 1.0)
-    return cp.a_max_mps2 - (cp.a_max_mps2 + cp.b_max_mps2) * share
+    floor = min(cp.b_max_mps2, cp.follow_brake_max_mps2)
+    return cp.a_max_mps2 - (cp.a_max_mps2 + floor) * share
 
 
 @_jit
@@ -1050,15 +1051,28 @@ def steering_command(d_ego, d_target, force_d, d_min, d_max, speed, heading, lan
     heading_rate = cp.kp_heading * wrap_to_pi(heading_ref - heading)
     slip = math.asin(min(max(vehicle_length / 2 / speed * heading_rate, -1.0), 1.0))
     steering = min(max(math.atan(2 * math.tan(slip)), -cp.steer_max_rad), cp.steer_max_rad)
-    return steering_rate_limited(steering, steering_prev, dt, cp)
+    return steering_rate_limited(steering, steering_prev, dt, cp, speed, vehicle_length)
 
 
 @_jit
-def steering_rate_limited(steering, steering_prev, dt, cp):
+def steering_rate_limited(steering, steering_prev, dt, cp, speed=0.0, vehicle_length=0.0):
     """The steering command `steering` [rad] moved from the last one by at most
-    `steer_rate_radps` x dt [s]."""
+    `steer_rate_radps` x dt [s]; with `lat_jerk_max_mps3`, also by at most what keeps the
+    lateral jerk of the kinematic bicycle under it at `speed` [m/s] (`lateral_jerk_rate`)."""
     max_step = cp.steer_rate_radps * dt
+    if cp.lat_jerk_max_mps3 > 0.0 and vehicle_length > 0.0:
+        max_step = min(max_step, lateral_jerk_rate(speed, vehicle_length, cp) * dt)
     return min(max(steering, steering_prev - max_step), steering_prev + max_step)
+
+
+@_jit
+def lateral_jerk_rate(speed, vehicle_length, cp):
+    """The steering rate [rad/s] whose lateral jerk is `lat_jerk_max_mps3` at `speed` [m/s] for a
+    car of `vehicle_length` [m]: highway-env's bicycle turns at yaw rate v sin(beta) / (L / 2),
+    beta = atan(tan(delta) / 2), so for small angles the lateral acceleration is v^2 delta / L
+    and its jerk v^2 d(delta)/dt / L (speed floored at `MIN_STEER_SPEED_MPS`)."""
+    v = max(speed, MIN_STEER_SPEED_MPS)
+    return cp.lat_jerk_max_mps3 * vehicle_length / (v * v)
 
 
 # --- the step -----------------------------------------------------------------------------------
@@ -1097,7 +1111,8 @@ def control_step(scene, config, state, field, road, controller):
                              cf.dt_s, cf.vehicle_length_m, fp, rp, cp,
                              cp.goal_k_lane if to_goal and cp.goal_k_lane > 0 else -1.0)
     if ego_v[0] < 0.0:  # backing off (`reverse_floor`): the wheels go straight
-        steer = steering_rate_limited(0.0, st.steering_rad, cf.dt_s, cp)
+        steer = steering_rate_limited(0.0, st.steering_rad, cf.dt_s, cp, scene.speed_mps,
+                                      cf.vehicle_length_m)
     st.steering_rad = steer
     st.t_s += cf.dt_s
     return StepResult(current, accel, steer, target)

@@ -17,12 +17,14 @@ from apf_highway.step import (
     is_safe,
     jerk_limited,
     lane_checks,
+    lateral_jerk_rate,
     longitudinal,
     need_limit,
     observation_frame,
     obstacle_terms,
     path_terms,
     reverse_floor,
+    steering_rate_limited,
     stop_gap,
     worst_case_need,
 )
@@ -285,3 +287,58 @@ def test_backing_off_keeps_pace_with_the_car_rolling_back():
     assert stopped < 0  # from a standstill, backwards
     assert longitudinal(-1.2, 30.0, 0.0, 0.0, 0.0, 0.0, 1 / 15, rp, cp, -1.2) == 0.0  # its pace
     assert longitudinal(-3.0, 30.0, 0.0, -4.0, 0.0, 0.0, 1 / 15, rp, cp, -1.2) > 0  # too fast
+
+
+@settings(deadline=None)  # the first call compiles
+@given(stop=st.floats(0, 50), cap=st.floats(0.5, 20))
+def test_the_worst_case_braking_cap_bounds_only_the_following_limit(stop, cap):
+    """follow_brake_max caps what the worst-case stop asks of the brakes, and it still never
+    asks less as the stop grows; at or above b_emergency (20, the default) nothing changes."""
+    capped = ControllerParams(follow_brake_max_mps2=cap).values
+    stock = ControllerParams().values
+    limit = following_limit(stop, capped)
+    assert limit >= -cap - 1e-12
+    assert limit >= following_limit(stop, stock)
+    assert following_limit(stop + 0.1, capped) <= limit
+    if cap >= stock["b_emergency_mps2"]:
+        assert limit == following_limit(stop, stock)
+    if stop <= stock["follow_engage_mps2"]:
+        assert limit == stock["a_max_mps2"]
+
+
+@settings(deadline=None)  # the first call compiles
+@given(accel=st.floats(-6, 3), last=st.floats(-5, 3), stop=st.floats(5, 20))
+def test_a_worst_case_stop_past_b_max_is_never_jerk_limited_even_when_capped(accel, last, stop):
+    """Capping the worst-case braking changes how hard, not how soon: past b_max it is braked
+    at once (a spawn inside the gap with the leader braking is the case; held back to the jerk
+    limit, the ego of tuning seed 13 at density 2 was hit at 1.5 s)."""
+    dt = 1 / 15
+    capped = ControllerParams(jerk_max_mps3=3.0, follow_brake_max_mps2=4.0).values
+    out = jerk_limited(accel, last, 0.0, stop, dt, capped)
+    if accel < last - 3.0 * dt:
+        assert out == accel
+    else:
+        assert abs(out - last) <= 3.0 * dt + 1e-12
+
+
+@settings(deadline=None)  # the first call compiles
+@given(speed=st.floats(2, 40), prev=st.floats(-0.15, 0.15), wanted=st.floats(-0.785, 0.785),
+       jerk=st.floats(0.5, 20))
+def test_the_lateral_jerk_cap_keeps_the_bicycle_lateral_jerk_under_it(speed, prev, wanted, jerk):
+    """highway-env's bicycle: lateral acceleration v * yaw rate, yaw rate v sin(beta) / (L/2),
+    beta = atan(tan(delta) / 2). One capped step changes it by at most jerk * dt to first order
+    (the cap uses the slope at 0; one step from within +-0.15 rad stays within +-0.22 rad,
+    where the true slope is at most 3.1 % steeper) and
+    never by more than the plain rate limit allows."""
+    dt, length = 1 / 15, 5.0
+    cp = ControllerParams(lat_jerk_max_mps3=jerk).values
+    out = steering_rate_limited(wanted, prev, dt, cp, speed, length)
+    plain = steering_rate_limited(wanted, prev, dt, ControllerParams().values, speed, length)
+    assert abs(out - prev) <= abs(plain - prev) + 1e-12
+    assert abs(out - prev) <= lateral_jerk_rate(speed, length, cp) * dt + 1e-12
+
+    def lat_accel(delta):
+        return speed * speed * np.sin(np.arctan(np.tan(delta) / 2)) / (length / 2)
+
+    assert abs(lat_accel(out) - lat_accel(prev)) <= jerk * dt * 1.031
+    assert (out - prev) * (wanted - prev) >= 0  # towards the command
