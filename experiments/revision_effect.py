@@ -2,11 +2,12 @@
 itself in an OLD run (same env, density, params and seed), with `compare.paired_comparisons`
 (signed-rank for means, exact McNemar for events).
 
-    python experiments/revision_effect.py OLD NEW [--metrics a,b] [--controllers a,b]
+    python experiments/revision_effect.py OLD NEW [--metrics a,b] [--controllers a,b] [--any-params]
 
 OLD, NEW: a bench folder or an episodes.csv. Prints one line per controller, env, density and
 metric: the mean difference NEW - OLD with its 95 % interval and p-value (for events, the seeds
-where only NEW or only OLD had it).
+where only NEW or only OLD had it). --any-params pairs rows whatever their params: a run with
+settings (`--set`) against the defaults on the same seeds.
 """
 
 import argparse
@@ -19,8 +20,12 @@ DEFAULT_METRICS = ("crashed", "crashed_at_fault", "mean_speed_mps", "rms_jerk_mp
                    "min_ttc_s", "comfortable", "lane_changes")
 
 
-def revision_effect(old: list[dict], new: list[dict], metrics, controllers=None) -> list[dict]:
-    """`paired_comparisons` rows of each controller's NEW rows against its OLD ones."""
+def revision_effect(old: list[dict], new: list[dict], metrics, controllers=None,
+                    any_params=False) -> list[dict]:
+    """`paired_comparisons` rows of each controller's NEW rows against its OLD ones (paired
+    whatever their params with `any_params`)."""
+    if any_params:
+        old, new = ([{**r, "params": "{}"} for r in rows] for rows in (old, new))
     out = []
     names = sorted({r["controller"] for r in new} & {r["controller"] for r in old})
     for name in names:
@@ -39,6 +44,8 @@ def main() -> int:
     parser.add_argument("new")
     parser.add_argument("--metrics", default=",".join(DEFAULT_METRICS))
     parser.add_argument("--controllers", help="only these (comma-separated)")
+    parser.add_argument("--any-params", action="store_true",
+                        help="pair rows whatever their params (settings against defaults)")
     args = parser.parse_args()
     try:
         old, new = load_rows(args.old), load_rows(args.new)
@@ -46,7 +53,7 @@ def main() -> int:
         print(f"revision_effect: {exc}", file=sys.stderr)
         return 2
     wanted = set(args.controllers.split(",")) if args.controllers else None
-    for c in revision_effect(old, new, args.metrics.split(","), wanted):
+    for c in revision_effect(old, new, args.metrics.split(","), wanted, args.any_params):
         only = (f", only new {c['only_controller']} / only old {c['only_baseline']}"
                 if c["test"] == "exact McNemar" else "")
         print(f"{c['controller']} {c['env']} d={c['density']:g} {c['metric']}: "
