@@ -72,8 +72,7 @@ def main() -> int:
     parser.add_argument("--controllers", help="only these (comma-separated)")
     args = parser.parse_args()
     try:
-        rows = select_rows(args.bench, lambda r: r["comfortable"] not in ("1", "True"),
-                           args.controllers)
+        rows = select_rows(args.bench, lambda r: not float(r["comfortable"]), args.controllers)
     except UsageError as exc:
         print(f"comfort_breaches: {exc}", file=sys.stderr)
         return 2

@@ -26,7 +26,7 @@ def main(argv=None) -> int:
     for r in rows:
         group = (r["controller"], r["env"], float(r["density"]), r["params"])
         episodes[group] += 1
-        comfortable[group] += r["comfortable"] in ("1", "True")
+        comfortable[group] += bool(float(r["comfortable"]))
         for key, (_, lo, hi) in comfort.BOUNDS.items():
             value = float(r[key])
             if (lo is not None and value < lo) or (hi is not None and value > hi):
