@@ -1,5 +1,8 @@
 """Highway controller: observation handling (fast) and closed-loop behaviour (marked episode)."""
 
+import tomllib
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -71,6 +74,27 @@ def test_slow_car_ahead_with_free_lane_is_passed(shape):
     assert not metrics.crashed and not metrics.offroad
     assert metrics.lane_changes >= 1
     assert trace[-1, 1] > others[0].lane.local_coordinates(others[0].position)[0] + 5
+
+
+def _comfort_settings() -> Params:
+    """The settings of experiments/comfort.toml."""
+    path = Path(__file__).parents[1] / "experiments" / "comfort.toml"
+    return Params().with_overrides(tomllib.loads(path.read_text())["set"])
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", SHAPES)
+def test_a_pass_at_speed_keeps_within_nuplans_bounds_with_the_comfort_settings(shape):
+    """A 15 m/s car 60 m ahead of the 25 m/s ego, the lane beside free: with the comfort
+    settings the ego passes it within every nuPlan bound; with the defaults the same pass
+    accelerates at 3 m/s^2 and its lane change jerks past 8.37 m/s^3."""
+    cars = [(1, EGO_S + 60, 15.0)]
+    metrics, _, _ = _staged(shape, cars, duration=20, params=_comfort_settings())
+    assert not metrics.crashed and not metrics.offroad and metrics.lane_changes >= 1
+    assert metrics.comfortable
+    stock, _, _ = _staged(shape, cars, duration=20)
+    assert stock.lane_changes >= 1 and not stock.comfortable
+    assert stock.max_abs_jerk_mps3 > 8.37 > metrics.max_abs_jerk_mps3
 
 
 @pytest.mark.episode
