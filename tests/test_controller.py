@@ -67,6 +67,12 @@ def _staged(shape, cars, cut_in=None, duration=15.0, ego_lane=1, ego_speed=25.0,
     return metrics, np.array(trace), others
 
 
+def _comfort_settings() -> Params:
+    """The settings of experiments/comfort.toml."""
+    path = Path(__file__).parents[1] / "experiments" / "comfort.toml"
+    return Params().with_overrides(tomllib.loads(path.read_text())["set"])
+
+
 @pytest.mark.episode
 @pytest.mark.parametrize("shape", SHAPES)
 def test_slow_car_ahead_with_free_lane_is_passed(shape):
@@ -74,12 +80,6 @@ def test_slow_car_ahead_with_free_lane_is_passed(shape):
     assert not metrics.crashed and not metrics.offroad
     assert metrics.lane_changes >= 1
     assert trace[-1, 1] > others[0].lane.local_coordinates(others[0].position)[0] + 5
-
-
-def _comfort_settings() -> Params:
-    """The settings of experiments/comfort.toml."""
-    path = Path(__file__).parents[1] / "experiments" / "comfort.toml"
-    return Params().with_overrides(tomllib.loads(path.read_text())["set"])
 
 
 @pytest.mark.episode
@@ -128,6 +128,8 @@ def test_crawling_car_too_close_to_stop_for_is_escaped_by_an_emergency_lane_chan
     assert trace[-1, 0] != 1
     off = Params().with_overrides({"controller.emergency_lane_change": False})
     assert _staged(shape, cars, duration=6, params=off)[0].crashed  # what the escape avoids
+    comfy, comfy_trace, _ = _staged(shape, cars, duration=6, params=_comfort_settings())
+    assert not comfy.crashed and comfy_trace[-1, 0] != 1  # the lateral-jerk cap lets it escape
 
 
 def _follow_then_leader_stops(shape, worst_case):
