@@ -148,8 +148,9 @@ class APFController:
 
         On a route (an env with a destination, `route.plan`) the step is one compiled call
         (`step.route_step`). Otherwise, on a straight road the ego was already on, it is one
-        compiled call too (`step.straight_step`), and its `Decision` (`last`) is only made when
-        asked for; on a new road or a curved one the scene is built in Python and `decide` runs.
+        compiled call too (`step.straight_step`). After either, the `Decision` (`last`) is only
+        made when asked for; on a new road or a curved one the scene is built in Python and
+        `decide` runs.
         """
         obs = np.ascontiguousarray(obs, dtype=np.float64)
         readable = obs.ndim == 2 and obs.shape[1] == len(FEATURES)
@@ -170,21 +171,21 @@ class APFController:
         return np.array((steering,) if self.lateral else (accel,), dtype=np.float32)
 
     def _route_act(self, obs: np.ndarray, readable: bool) -> tuple[float, float]:
-        result = step.route_step(obs, self.route.table, self.config, self.state,
-                                 *self._records) if readable else None
+        result = None
+        if readable:
+            result = step.StepResult._make(step.route_step(obs, self.route.table, self.config,
+                                                           self.state, *self._records))
         if result is None or result.lane < 0:
             build_scene(obs, self.tracker)  # raises the error naming what is wrong
-        self._last = Decision(result.accel_mps2, result.steering_rad, result.target, self.shape,
-                              self.params.field, functools.partial(build_scene, obs,
-                                                                   self.tracker))
+        self._last = (result, obs, None)
         return result.accel_mps2, result.steering_rad
 
     def _lane_act(self, obs: np.ndarray, readable: bool) -> tuple[float, float]:
         road = self.tracker.road_now
         result = None
         if road is not None and road.straight is not None and readable:
-            result = step.straight_step(obs, road.straight, road.roles, self.config, self.state,
-                                        *self._records)
+            result = step.StepResult._make(step.straight_step(obs, road.straight, road.roles,
+                                                         self.config, self.state, *self._records))
         if result is not None and result.lane >= 0:
             self.tracker.stay_on(result.lane)
             self._last = (result, obs, road)
@@ -213,9 +214,10 @@ class APFController:
         """The last step's `Decision` (None before the first step)."""
         if isinstance(self._last, tuple):  # made now, from what the compiled step returned
             result, obs, road = self._last
+            scene = (functools.partial(build_scene, obs, self.tracker) if road is None else
+                     functools.partial(straight_scene, obs, road, result.lane))
             self._last = Decision(result.accel_mps2, result.steering_rad, result.target,
-                                  self.shape, self.params.field,
-                                  functools.partial(straight_scene, obs, road, result.lane))
+                                  self.shape, self.params.field, scene)
         return self._last
 
     def decide(self, scene: Scene) -> Decision:

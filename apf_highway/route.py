@@ -4,8 +4,8 @@ A continuous-action ego has no route of its own in highway-env, so the controlle
 the network's own functions (`shortest_path`, `next_lane_given_next_road`) to the destination the
 env gives its own ego: intersection-v0's `destination`, roundabout-v0's exit `nxs` (its
 `_make_vehicles` plans its MDP ego to it). The route's lanes are sampled every `PATH_STEP_M` into
-a table the compiled step reads (`step.PATH_X` ... `step.PATH_LANE_START`): arc length `s` runs
-along the whole sequence of lanes, across segment boundaries, and `d` across it.
+a table the compiled step reads (`step.PATH_X` ... `step.PATH_SIN`, `path_table`): arc length `s`
+runs along the whole sequence of lanes, across segment boundaries, and `d` across it.
 
 No highway_env import: the network and lanes are duck-typed.
 """
@@ -169,13 +169,26 @@ def sample(network, lanes: list) -> tuple[tuple, np.ndarray, float, float]:
     lane_start = np.empty(len(points))
     for first, stop in zip(firsts, [*firsts[1:], len(points)], strict=True):
         lane_start[first:stop] = s_path[first] if first < len(points) else 0.0
-    table = np.column_stack([pts[:, 0], pts[:, 1], pts[:, 2], s_path, pts[:, 3], pts[:, 4],
-                             curvature(pts[:, 2], s_path), lane_start])
-    assert table.shape[1] == PATH_COLUMNS
+    table = path_table(pts[:, 0], pts[:, 1], pts[:, 2], s_path, pts[:, 3], pts[:, 4],
+                       curvature(pts[:, 2], s_path), lane_start)
     exit_index = marks[len(lanes) - 1]
     end_index = marks[len(lanes)] if len(lanes) < len(marks) else len(points) - int(
         RUN_OUT_M / PATH_STEP_M) - 1
     return tuple(lanes), table, float(s_path[exit_index]), float(s_path[end_index])
+
+
+def path_table(x, y, heading, s, width, speed_limit, curv, lane_start) -> np.ndarray:
+    """A path table (`step.PATH_X` ... `step.PATH_SIN`) from its columns, one value per sample
+    (arrays or scalars): positions [m], heading [rad], arc length [m], lane width [m], speed
+    limit [m/s], curvature [1/m], lane start [m]; the heading's cosine and sine are added (with
+    `math.cos`, `math.sin`: the same values the compiled step would compute)."""
+    columns = np.broadcast_arrays(*(np.asarray(c, dtype=np.float64) for c in (
+        x, y, heading, s, width, speed_limit, curv, lane_start)))
+    cos = np.array([math.cos(h) for h in columns[2]])
+    sin = np.array([math.sin(h) for h in columns[2]])
+    table = np.column_stack([*columns, cos, sin])
+    assert table.shape[1] == PATH_COLUMNS
+    return table
 
 
 JOIN_TOLERANCE_M = 0.5

@@ -84,10 +84,11 @@ ROLE_COLUMNS = 5
 
 # Columns of a path table (`route.Route.table`): one row per sample along a route: position [m],
 # heading [rad], arc length [m], lane width [m], speed limit [m/s] (inf for none), curvature
-# [1/m], arc length where the sample's lane begins on the path [m].
+# [1/m], arc length where the sample's lane begins on the path [m]; the heading's cosine and
+# sine (the step rotates into every sample's frame, for every car: stored, not recomputed).
 (PATH_X, PATH_Y, PATH_HEADING, PATH_S, PATH_WIDTH, PATH_SPEED_LIMIT, PATH_CURVATURE,
- PATH_LANE_START) = range(8)
-PATH_COLUMNS = 8
+ PATH_LANE_START, PATH_COS, PATH_SIN) = range(10)
+PATH_COLUMNS = 10
 PATH_SEARCH_BACK, PATH_SEARCH_AHEAD = 10, 40
 """The ego's nearest path sample is searched this many samples behind and ahead of the last."""
 
@@ -1119,23 +1120,32 @@ def control_step(scene, config, state, field, road, controller):
 
 
 @_jit
+def entry_result(result):
+    """A `StepResult`'s fields as a plain tuple, for the two entry points called from Python
+    (`straight_step`, `route_step`): numba boxes a NamedTuple by unpickling its class on every
+    call, a few microseconds that a tuple does not cost (docs/performance.md)."""
+    return result.lane, result.accel_mps2, result.steering_rad, result.target
+
+
+@_jit
 def straight_step(obs, table, roles, config, state, field, road, controller):
     """The whole policy step on a straight road table and its lane roles (`ROLE_COLUMNS`):
     `perceive_straight`, then `control_step`.
-    Returns a `StepResult` whose lane is `OFF_ROAD` when the ego is no longer on this road
-    lengthwise, `BAD_EGO_ROW` when the ego row of `obs` is absent or not finite (then the state
-    is untouched and the caller takes the checked Python path)."""
+    Returns a `StepResult`'s fields as a plain tuple (`entry_result`), whose lane is `OFF_ROAD`
+    when the ego is no longer on this road lengthwise, `BAD_EGO_ROW` when the ego row of `obs`
+    is absent or not finite (then the state is untouched and the caller takes the checked Python
+    path)."""
     if not (obs[0, 0] > PRESENCE_MIN and np.isfinite(obs[0]).all()):
-        return StepResult(BAD_EGO_ROW, 0.0, 0.0, NO_LANE)
+        return entry_result(StepResult(BAD_EGO_ROW, 0.0, 0.0, NO_LANE))
     lane, lane_d, ego_sd, ego_v, obs_sd, obs_v, _, heading, speed = perceive_straight(obs, table,
                                                                                       -1)
     if lane < 0:
-        return StepResult(OFF_ROAD, 0.0, 0.0, NO_LANE)
+        return entry_result(StepResult(OFF_ROAD, 0.0, 0.0, NO_LANE))
     scene = LaneScene(ego_sd, ego_v, obs_sd, obs_v, lane_d, lane, table[lane, WIDTH],
                       table[lane, SPEED_LIMIT], heading,
                       math.atan2(table[lane, DIR_Y], table[lane, DIR_X]), speed, roles,
                       table[lane, LENGTH] - ego_sd[0])
-    return control_step(scene, config, state, field, road, controller)
+    return entry_result(control_step(scene, config, state, field, road, controller))
 
 
 # --- routes: a path through the network (`route`) ---------------------------------------------
@@ -1154,7 +1164,7 @@ def path_coords(x, y, path, hint):
         d2 = dx * dx + dy * dy
         if d2 < best_d2:
             best, best_d2 = j, d2
-    c, s = math.cos(path[best, PATH_HEADING]), math.sin(path[best, PATH_HEADING])
+    c, s = path[best, PATH_COS], path[best, PATH_SIN]
     dx, dy = x - path[best, PATH_X], y - path[best, PATH_Y]
     return best, path[best, PATH_S] + dx * c + dy * s, -dx * s + dy * c
 
@@ -1174,10 +1184,9 @@ def path_heading_at(path, j, s_m):
 
 
 @_jit
-def in_frame(ox, oy, ovx, ovy, px, py, heading):
+def in_frame(ox, oy, ovx, ovy, px, py, c, s):
     """An obstacle's centre offset r = p - p_obs and velocity [m, m/s] in the frame at point
-    (px, py) with heading `heading` [rad]: (rs, rd, vs, vd)."""
-    c, s = math.cos(heading), math.sin(heading)
+    (px, py) whose heading has cosine c and sine s: (rs, rd, vs, vd)."""
     rx, ry = px - ox, py - oy
     return rx * c + ry * s, -rx * s + ry * c, ovx * c + ovy * s, -ovx * s + ovy * c
 
@@ -1228,6 +1237,18 @@ def field_reach(shape, speed_bound, buffer_s, fp):
     else:
         poly = fp.poly_c1_s * speed_bound + fp.poly_c2_s2pm * speed_bound * speed_bound
         field = 2.0 * max(fp.d_safe_m + fp.kv * poly, fp.b_m)
+    return max(field, buffer_s + fp.buffer_d_m) + 2.0 * (fp.length_m + fp.width_m)
+
+
+@_jit
+def geometry_reach(geo, buffer_s, fp):
+    """A centre distance [m] beyond which a field of geometry `geo` (`one_geometry`) is 1 or
+    more (`crossing_eta`): `field_reach` for the one relative velocity the geometry has. A gap
+    vector inside a focal ellipse lies within a (1 + e) of the focus (a >= b: `Params` checks
+    d_safe_m >= b_m), inside a centred one within max(a, b); the buffer's and both footprints'
+    extents add as in `field_reach`."""
+    _, _, a, b, e, _, focal = geo
+    field = a * (1.0 + e) if focal else max(a, b)
     return max(field, buffer_s + fp.buffer_d_m) + 2.0 * (fp.length_m + fp.width_m)
 
 
@@ -1289,7 +1310,8 @@ def eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
     at that sample, at v_mps [m/s] along the path, its minimum buffer grown with that speed."""
     px, py = ox + ovx * t_s, oy + ovy * t_s
     h = path[j, PATH_HEADING]
-    rs, rd, vs, vd = in_frame(px, py, ovx, ovy, path[j, PATH_X], path[j, PATH_Y], h)
+    rs, rd, vs, vd = in_frame(px, py, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
+                              path[j, PATH_COS], path[j, PATH_SIN])
     geo = one_geometry(shape, vs, vd, v_mps, 0.0, fp)
     return crossing_eta(rs, rd, o_heading - h, geo, min_buffer_s(v_mps, fp), fp)
 
@@ -1334,10 +1356,12 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
         on_path = abs(d_i) < path[j_i, PATH_WIDTH]
         if s_i < s_e and on_path:
             continue  # a follower on the ego's own path
-        _, _, along, across = in_frame(ox, oy, ovx, ovy, ox, oy, path[j_i, PATH_HEADING])
+        _, _, along, across = in_frame(ox, oy, ovx, ovy, ox, oy, path[j_i, PATH_COS],
+                                       path[j_i, PATH_SIN])
         leader = on_path and along > abs(across)  # ahead, and moving on along the path
         # at the ego: the lateral force (lane-frame gap, as on a highway) and the depth
-        rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, ex, ey, h_e)
+        rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, ex, ey, path[j_e, PATH_COS],
+                                  path[j_e, PATH_SIN])
         geo = one_geometry(shape, vs, vd, v_s, v_d, fp)
         extent_s, extent_d = footprint_extents(o_heading - h_e, fp)
         _, _, grad_d = gap_eta(rs, rd, extent_s, extent_d, geo, buffer_s, fp)
@@ -1357,8 +1381,11 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
             if dx * dx + dy * dy > far * far:
                 continue  # beyond the farthest point any of its fields could reach
             h = path[j, PATH_HEADING]
-            rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y], h)
+            rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
+                                      path[j, PATH_COS], path[j, PATH_SIN])
             geo = one_geometry(shape, vs, vd, v_s, 0.0, fp)
+            if not then and rs * rs + rd * rd > geometry_reach(geo, buffer_s, fp) ** 2:
+                continue  # beyond the farthest point of this field (as crossing_eta >= 1)
             if crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp) >= 1.0:
                 if not then or eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_at[j],
                                            v_at[j], shape, fp) >= 1.0:
@@ -1409,7 +1436,7 @@ def route_frame(obs, path, hint, fp, cp):
     ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
     j_e, s_e, d_e = path_coords(ex, ey, path, hint)
     h_e = path[j_e, PATH_HEADING]
-    c, s = math.cos(h_e), math.sin(h_e)
+    c, s = path[j_e, PATH_COS], path[j_e, PATH_SIN]
     v_s, v_d = evx * c + evy * s, -evx * s + evy * c
     horizon = max(cp.route_horizon_min_m, cp.route_horizon_s * max(v_s, 0.0))
     j_end = j_e
@@ -1422,10 +1449,11 @@ def route_frame(obs, path, hint, fp, cp):
 def route_step(obs, path, config, state, field, road, controller):
     """The whole policy step on a route's path table (`route.Route.table`): the ego's place on
     the path, the cars' conflicts on it (`conflicts`), the desired speed (`route_speed`), the
-    commands. The ego keeps the route's lane (no lane changes). Returns a `StepResult` (lane 0;
-    `BAD_EGO_ROW` when the ego row of `obs` is absent or not finite, the state then untouched)."""
+    commands. The ego keeps the route's lane (no lane changes). Returns a `StepResult`'s fields
+    as a plain tuple (`entry_result`; lane 0, `BAD_EGO_ROW` when the ego row of `obs` is absent
+    or not finite, the state then untouched)."""
     if not (obs[0, 0] > PRESENCE_MIN and np.isfinite(obs[0]).all()):
-        return StepResult(BAD_EGO_ROW, 0.0, 0.0, NO_LANE)
+        return entry_result(StepResult(BAD_EGO_ROW, 0.0, 0.0, NO_LANE))
     fp, rp, cp = field[0], road[0], controller[0]
     cf, st = config[0], state[0]
     heading = math.atan2(obs[0, 6], obs[0, 5])
@@ -1450,4 +1478,4 @@ def route_step(obs, path, config, state, field, road, controller):
     st.path_index = j_e
     st.conflict_m = nearest
     st.t_s += cf.dt_s
-    return StepResult(0, accel, steer, 0)
+    return entry_result(StepResult(0, accel, steer, 0))

@@ -50,8 +50,8 @@ def field_on_grid(obs, table, shape: str, xs, ys) -> np.ndarray:
     for i, y in enumerate(ys):
         for k, x in enumerate(xs):
             j, _, _ = step.path_coords(x, y, table, -1)
-            h = table[j, step.PATH_HEADING]
-            rs, rd, vs, vd = step.in_frame(ox, oy, ovx, ovy, x, y, h)
+            h, c, s = table[j, [step.PATH_HEADING, step.PATH_COS, step.PATH_SIN]]
+            rs, rd, vs, vd = step.in_frame(ox, oy, ovx, ovy, x, y, c, s)
             geo = step.one_geometry(SHAPE_CODES[shape], vs, vd, v_s, 0.0, fp)
             eta[i, k] = step.crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp)
     return eta
@@ -119,8 +119,8 @@ def _first_conflict(obs, table, shape, params):
 def _frame(obs, table, j, v_s, shape, fp, buffer_s):
     ex, ey, evx, evy = obs[0, 1:5]
     ox, oy, ovx, ovy = obs[1, 1] + ex, obs[1, 2] + ey, obs[1, 3] + evx, obs[1, 4] + evy
-    h = table[j, step.PATH_HEADING]
-    rs, rd, vs, vd = step.in_frame(ox, oy, ovx, ovy, table[j, 0], table[j, 1], h)
+    h, c, s = table[j, [step.PATH_HEADING, step.PATH_COS, step.PATH_SIN]]
+    rs, rd, vs, vd = step.in_frame(ox, oy, ovx, ovy, table[j, 0], table[j, 1], c, s)
     geo = step.one_geometry(SHAPE_CODES[shape], vs, vd, v_s, 0.0, fp)
     return rs, rd, math.atan2(obs[1, 6], obs[1, 5]) - h, geo, buffer_s, fp
 

@@ -129,14 +129,36 @@ def test_no_field_reaches_past_field_reach(shape, angle, heading, vx, vy, v_ego,
     assert eta >= 1.0
 
 
+@settings(max_examples=400, deadline=None)
+@given(shape=st.sampled_from(range(4)), angle=st.floats(-math.pi, math.pi),
+       heading=st.floats(-math.pi, math.pi), vx=st.floats(-30, 30), vy=st.floats(-30, 30),
+       v_ego=st.floats(0, 30), beyond=st.floats(0.0, 50.0))
+def test_no_field_reaches_past_its_geometry_reach(shape, angle, heading, vx, vy, v_ego, beyond):
+    """The route step also skips a path sample farther from a car than `geometry_reach` of the
+    field it has there: the field is 1 or more beyond it, and it is never farther than the
+    car's `field_reach` for any relative speed up to the bound."""
+    buffer_s = FP["buffer_s_m"] + FP["buffer_headway_s"] * v_ego
+    geo = step.one_geometry(shape, vx, vy, v_ego, 0.0, FP)
+    reach = step.geometry_reach(geo, buffer_s, FP)
+    assert reach <= step.field_reach(shape, math.hypot(vx, vy) + v_ego, buffer_s, FP) + 1e-9
+    distance = reach + beyond + 1e-6
+    eta = step.crossing_eta(distance * math.cos(angle), distance * math.sin(angle), heading, geo,
+                            buffer_s, FP)
+    assert eta >= 1.0
+
+
+def test_path_tables_carry_each_headings_cosine_and_sine(planned):
+    """The route step reads the rotation into each sample's frame from the table."""
+    table = planned[2].table
+    assert table.shape[1] == step.PATH_COLUMNS
+    for h, c, s in table[:, [step.PATH_HEADING, step.PATH_COS, step.PATH_SIN]]:
+        assert (c, s) == (math.cos(h), math.sin(h))
+
+
 def straight_path(length_m=60.0, step_m=1.0):
     """A path table along +x from the origin, 4 m wide, no speed limit, straight."""
-    n = int(length_m / step_m) + 1
-    table = np.zeros((n, step.PATH_COLUMNS))
-    table[:, step.PATH_X] = table[:, step.PATH_S] = np.arange(n) * step_m
-    table[:, step.PATH_WIDTH] = 4.0
-    table[:, step.PATH_SPEED_LIMIT] = np.inf
-    return table
+    s = np.arange(int(length_m / step_m) + 1) * step_m
+    return route.path_table(s, 0.0, 0.0, s, 4.0, np.inf, 0.0, 0.0)
 
 
 def plan_records(lookahead_s):
