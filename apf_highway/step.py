@@ -1346,6 +1346,11 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
     nearest = np.inf
     front_m = fp.length_m / 2  # the ego's front bumper ahead of its centre
     buffer_s = min_buffer_s(v_s, fp)
+    # the ego's fastest on the path ahead, now or as planned (`eta_by_then` judges the field
+    # against the ego at its planned speed, and the buffer grows with it)
+    v_bound = abs(v_s)
+    for j in range(j_e + 1, j_end + 1):
+        v_bound = max(v_bound, v_at[j])
     for i in range(1, obs.shape[0]):
         if not is_present(obs, i):
             continue
@@ -1368,7 +1373,7 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
         phi = repulsion_intensity(crossing_eta(rs, rd, o_heading - h_e, geo, buffer_s, fp))
         force_d += fp.k_rep * phi * grad_d
         o_speed = math.hypot(ovx, ovy)
-        reach = field_reach(shape, o_speed + abs(v_s), buffer_s, fp)
+        reach = field_reach(shape, o_speed + v_bound, min_buffer_s(v_bound, fp), fp)
         for j in range(j_e + 1, j_end + 1):
             dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
             # hold short of the lane the conflict is on while the ego has not entered it

@@ -147,6 +147,27 @@ def test_no_field_reaches_past_its_geometry_reach(shape, angle, heading, vx, vy,
     assert eta >= 1.0
 
 
+@settings(max_examples=400, deadline=None)
+@given(shape=st.sampled_from(range(4)), angle=st.floats(-math.pi, math.pi),
+       heading=st.floats(-math.pi, math.pi), vx=st.floats(-30, 30), vy=st.floats(-30, 30),
+       v_now=st.floats(0, 30), v_then=st.floats(0, 30), t_s=st.floats(0, 3),
+       beyond=st.floats(0.0, 50.0))
+def test_no_predicted_field_reaches_past_the_predicted_reach(shape, angle, heading, vx, vy,
+                                                              v_now, v_then, t_s, beyond):
+    """A path sample the route step skips for a car whose field is predicted (`eta_by_then`)
+    is farther from the car now than its `field_reach` for the ego's fastest speed, now or
+    planned, plus the distance the car covers by then: there the predicted field is 1 or more,
+    against the ego at its planned speed (which may be faster than now)."""
+    v_bound = max(v_now, v_then)
+    reach = step.field_reach(shape, math.hypot(vx, vy) + v_bound,
+                             step.min_buffer_s(v_bound, FP), FP)
+    distance = reach + math.hypot(vx, vy) * t_s + beyond + 1e-6
+    table = straight_path()  # the sample at the origin, heading along +x
+    ox, oy = -distance * math.cos(angle), -distance * math.sin(angle)
+    eta = step.eta_by_then(ox, oy, vx, vy, heading, table, 0, t_s, v_then, shape, FP)
+    assert eta >= 1.0
+
+
 def test_path_tables_carry_each_headings_cosine_and_sine(planned):
     """The route step reads the rotation into each sample's frame from the table."""
     table = planned[2].table
