@@ -1225,11 +1225,19 @@ def crossing_eta(rs, rd, obs_heading, geo, buffer_s, fp):
 
 
 @_jit
+def reach_beyond(field_m, buffer_s, fp):
+    """The centre distance [m] beyond which a field whose gap vectors inside it lie within
+    field_m [m] of its origin is 1 or more: the larger of that and the buffer's semi-axes,
+    plus both footprints' largest half-extents along and across (each at most (length +
+    width) / 2 per car)."""
+    return max(field_m, buffer_s + fp.buffer_d_m) + 2.0 * (fp.length_m + fp.width_m)
+
+
+@_jit
 def field_reach(shape, speed_bound, buffer_s, fp):
     """A centre distance [m] beyond which a car's field is 1 or more (`crossing_eta`) for any
-    relative speed up to `speed_bound` [m/s]: the farthest boundary point (a focal ellipse's
-    2a, a centred one's a, the circle's radius, the buffer's semi-axes) plus both footprints'
-    largest half-extents along and across (each at most (length + width) / 2 per car)."""
+    relative speed up to `speed_bound` [m/s]: `reach_beyond` the farthest boundary point (a
+    focal ellipse's 2a, a centred one's a, the circle's radius)."""
     if shape == CIRCULAR:
         field = fp.rho0_m
     elif shape == CENTRED_ELLIPSE:
@@ -1237,7 +1245,7 @@ def field_reach(shape, speed_bound, buffer_s, fp):
     else:
         poly = fp.poly_c1_s * speed_bound + fp.poly_c2_s2pm * speed_bound * speed_bound
         field = 2.0 * max(fp.d_safe_m + fp.kv * poly, fp.b_m)
-    return max(field, buffer_s + fp.buffer_d_m) + 2.0 * (fp.length_m + fp.width_m)
+    return reach_beyond(field, buffer_s, fp)
 
 
 @_jit
@@ -1245,11 +1253,9 @@ def geometry_reach(geo, buffer_s, fp):
     """A centre distance [m] beyond which a field of geometry `geo` (`one_geometry`) is 1 or
     more (`crossing_eta`): `field_reach` for the one relative velocity the geometry has. A gap
     vector inside a focal ellipse lies within a (1 + e) of the focus (a >= b: `Params` checks
-    d_safe_m >= b_m), inside a centred one within max(a, b); the buffer's and both footprints'
-    extents add as in `field_reach`."""
+    d_safe_m >= b_m), inside a centred one within max(a, b) (`reach_beyond` adds the rest)."""
     _, _, a, b, e, _, focal = geo
-    field = a * (1.0 + e) if focal else max(a, b)
-    return max(field, buffer_s + fp.buffer_d_m) + 2.0 * (fp.length_m + fp.width_m)
+    return reach_beyond(a * (1.0 + e) if focal else max(a, b), buffer_s, fp)
 
 
 @_jit

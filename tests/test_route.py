@@ -117,34 +117,21 @@ def test_intersection_spawns_at_its_own_rate():
 @given(shape=st.sampled_from(range(4)), angle=st.floats(-math.pi, math.pi),
        heading=st.floats(-math.pi, math.pi), vx=st.floats(-30, 30), vy=st.floats(-30, 30),
        v_ego=st.floats(0, 30), beyond=st.floats(0.0, 50.0))
-def test_no_field_reaches_past_field_reach(shape, angle, heading, vx, vy, v_ego, beyond):
-    """The route step skips path samples farther from a car than `field_reach`: there the field
-    is 1 or more whatever the direction, the car's heading and the relative velocity."""
-    buffer_s = FP["buffer_s_m"] + FP["buffer_headway_s"] * v_ego
-    reach = step.field_reach(shape, math.hypot(vx, vy) + v_ego, buffer_s, FP)
-    distance = reach + beyond + 1e-6
-    geo = step.one_geometry(shape, vx, vy, v_ego, 0.0, FP)
-    eta = step.crossing_eta(distance * math.cos(angle), distance * math.sin(angle), heading, geo,
-                            buffer_s, FP)
-    assert eta >= 1.0
-
-
-@settings(max_examples=400, deadline=None)
-@given(shape=st.sampled_from(range(4)), angle=st.floats(-math.pi, math.pi),
-       heading=st.floats(-math.pi, math.pi), vx=st.floats(-30, 30), vy=st.floats(-30, 30),
-       v_ego=st.floats(0, 30), beyond=st.floats(0.0, 50.0))
-def test_no_field_reaches_past_its_geometry_reach(shape, angle, heading, vx, vy, v_ego, beyond):
-    """The route step also skips a path sample farther from a car than `geometry_reach` of the
-    field it has there: the field is 1 or more beyond it, and it is never farther than the
-    car's `field_reach` for any relative speed up to the bound."""
+def test_no_field_reaches_past_its_reach(shape, angle, heading, vx, vy, v_ego, beyond):
+    """The route step skips path samples farther from a car than `field_reach` (for any
+    relative speed up to a bound), and then than `geometry_reach` of the field the car has
+    there, which is never farther: beyond either the field is 1 or more whatever the direction,
+    the car's heading and the relative velocity."""
     buffer_s = FP["buffer_s_m"] + FP["buffer_headway_s"] * v_ego
     geo = step.one_geometry(shape, vx, vy, v_ego, 0.0, FP)
-    reach = step.geometry_reach(geo, buffer_s, FP)
-    assert reach <= step.field_reach(shape, math.hypot(vx, vy) + v_ego, buffer_s, FP) + 1e-9
-    distance = reach + beyond + 1e-6
-    eta = step.crossing_eta(distance * math.cos(angle), distance * math.sin(angle), heading, geo,
-                            buffer_s, FP)
-    assert eta >= 1.0
+    bound = step.field_reach(shape, math.hypot(vx, vy) + v_ego, buffer_s, FP)
+    tight = step.geometry_reach(geo, buffer_s, FP)
+    assert tight <= bound + 1e-9
+    for reach in (bound, tight):
+        distance = reach + beyond + 1e-6
+        eta = step.crossing_eta(distance * math.cos(angle), distance * math.sin(angle), heading,
+                                geo, buffer_s, FP)
+        assert eta >= 1.0
 
 
 @settings(max_examples=400, deadline=None)
