@@ -58,8 +58,6 @@ ROLLBACK_RANGE_M = 8.0
 (`reverse_floor`; highway-env's jams stop cars 2-5 m apart) [m]."""
 MIN_STEER_SPEED_MPS = 1.0
 """Steering and the pursuit look-ahead treat slower speeds as this [m/s]."""
-MAX_HEADING_OFFSET_RAD = math.pi / 4
-"""Largest heading reference off the lane direction [rad]."""
 VEHICLE_LENGTH_M = 5.0
 """highway-env's AbstractLane.VEHICLE_LENGTH: the tolerance before a lane's start [m]."""
 NO_LANE = -1
@@ -1047,8 +1045,8 @@ def steering_command(d_ego, d_target, force_d, d_min, d_max, speed, heading, lan
              + min(max(force_d, -max_push), max_push)
              + edge_barrier(d_ego, d_min, d_max, fp.width_m / 2, rp))
     offset = math.asin(min(max(v_lat / speed, -1.0), 1.0))
-    heading_ref = lane_heading_ahead + min(max(offset, -MAX_HEADING_OFFSET_RAD),
-                                           MAX_HEADING_OFFSET_RAD)
+    heading_ref = lane_heading_ahead + min(max(offset, -cp.heading_offset_max_rad),
+                                           cp.heading_offset_max_rad)
     heading_rate = cp.kp_heading * wrap_to_pi(heading_ref - heading)
     slip = math.asin(min(max(vehicle_length / 2 / speed * heading_rate, -1.0), 1.0))
     steering = min(max(math.atan(2 * math.tan(slip)), -cp.steer_max_rad), cp.steer_max_rad)

@@ -5,7 +5,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from experiment_scripts import load
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from apf_highway import step
 from apf_highway.controller import APFController
 from apf_highway.episode import EpisodeSpec, drive, run_episode
 from apf_highway.fields import SHAPES
@@ -130,6 +134,38 @@ def test_crawling_car_too_close_to_stop_for_is_escaped_by_an_emergency_lane_chan
     assert _staged(shape, cars, duration=6, params=off)[0].crashed  # what the escape avoids
     comfy, comfy_trace, _ = _staged(shape, cars, duration=6, params=_comfort_settings())
     assert not comfy.crashed and comfy_trace[-1, 0] != 1  # the lateral-jerk cap lets it escape
+
+
+@settings(max_examples=50, deadline=None)
+@given(cap=st.floats(0.05, np.pi / 2), speed=st.floats(1.0, 2.0), past=st.floats(0.02, 0.3))
+def test_the_heading_reference_stops_at_its_cap(cap, speed, past):
+    """Asked for more lateral speed than the speed allows (4 m off the target lane at 1-2 m/s),
+    the steering holds the heading at `heading_offset_max_rad` off the lane: no steering there,
+    towards the cap from either side of it."""
+    params = Params().with_overrides({"controller.heading_offset_max_rad": cap})
+    fp, rp, cp = (group.record[0] for group in (params.field, params.road, params.controller))
+
+    def steering(heading):
+        return step.steering_command(-4.0, 0.0, 0.0, -10.0, 10.0, speed, heading, 0.0, 0.0,
+                                     1 / 15, 5.0, fp, rp, cp)
+
+    assert steering(cap) == pytest.approx(0.0, abs=1e-9)
+    assert steering(cap - past) > 0 > steering(cap + past)
+
+
+@pytest.mark.episode
+@pytest.mark.parametrize("shape", ["focal-relative", "focal-obstacle"])
+def test_a_lane_change_at_walking_pace_does_not_overshoot_the_new_lane(shape):
+    """highway-v0, the ego at 4 m/s, stopped cars 7 m ahead (bumper gap) in its lane and the
+    lane to its right (experiments/slow_lane_change.py): it changes to the free lane on its left
+    and ends on its centre line. With the old heading cap of pi/4 the same change swings 1.6-1.9
+    m past that centre line (density 3's seeds 1045 and 1054 swung back into a stopped car). The
+    circular and centred fields, wider beside a slow car, stop behind it here."""
+    swing = load("slow_lane_change").swing
+    changes, past = swing(shape, 4.0, 12.0, Params().controller.heading_offset_max_rad)
+    assert changes == 1 and past < 0.3
+    changes, past = swing(shape, 4.0, 12.0, np.pi / 4)
+    assert changes >= 1 and past > 1.0
 
 
 def _follow_then_leader_stops(shape, worst_case):
