@@ -39,6 +39,7 @@ from apf_highway.compare import select_rows
 from apf_highway.episode import drive, make_driver
 from apf_highway.errors import UsageError
 from apf_highway.highway import make_env
+from apf_highway.hindsight import Recording, braked_into, constant_braking
 from apf_highway.step import worst_case_need
 
 WINDOW_S = 3.0
@@ -64,24 +65,20 @@ def drive_to_crash(env, obs, driver) -> dict | None:
     core = env.unwrapped
     history: deque = deque(maxlen=int(WINDOW_S * core.config["policy_frequency"]) + 1)
     story: list[dict] = []
-    spawn: dict = {}
-    track: list[tuple[float, dict]] = []  # (time, every car's position) at every frame
+    recording = Recording()
 
     def on_frame(env, driver) -> None:
-        if not spawn:  # the first call, after the driver's reset (which may replace the ego)
-            spawn.update({id(v): (tuple(v.lane_index), v.position.copy(), float(v.speed))
-                          for v in core.road.vehicles})
-        track.append((float(core.time), {id(v): v.position.copy() for v in core.road.vehicles}))
+        recording(env)
         history.append({id(v): (tuple(v.lane_index), float(v.speed), bool(v.crashed))
                         for v in core.road.vehicles})
         if core.vehicle.crashed and not story:
-            story.append(_classify(core, core.vehicle, history, spawn, track))
+            story.append(_classify(core, core.vehicle, history, recording))
 
     drive(env, driver, obs, on_frame)
     return story[0] if story else None
 
 
-def _classify(core, ego, history, spawn, track) -> dict:
+def _classify(core, ego, history, recording) -> dict:
     hit = [v for v in core.road.vehicles if v is not ego and getattr(v, "crashed", False)]
     story = {"t_s": float(core.time), "ego_speed_mps": float(ego.speed), "cause": "other",
              "other_speed_mps": float("nan"), "spawned_unsafe": False,
@@ -90,8 +87,8 @@ def _classify(core, ego, history, spawn, track) -> dict:
         return story
     other = min(hit, key=lambda v: np.linalg.norm(v.position - ego.position))
     story["other_speed_mps"] = float(other.speed)
-    story["spawned_unsafe"] = _spawned_unsafe(spawn, ego, other)
-    story["unavoidable"] = _unavoidable_by_braking(spawn, track, ego, other)
+    story["spawned_unsafe"] = _spawned_unsafe(recording.spawn, ego, other)
+    story["unavoidable"] = braked_into(recording, ego, other, constant_braking(BRAKE_LIMIT_MPS2))
     before = history[-2] if len(history) > 1 else {}
     story["other_crashed_first"] = id(other) in before and before[id(other)][2]
     heading = np.array([np.cos(ego.heading), np.sin(ego.heading)])
@@ -123,31 +120,6 @@ def _spawned_unsafe(spawn, ego, other) -> bool:
     gap = s_other - s_ego - (ego.LENGTH + other.LENGTH) / 2
     return s_other > s_ego and (gap <= 0 or worst_case_need(
         ego_v, v, gap, IDMVehicle.ACC_MAX) > EGO_BRAKE_MPS2)
-
-
-def _unavoidable_by_braking(spawn, track, ego, other) -> bool:
-    """Braking at the road's limit (`BRAKE_LIMIT_MPS2`) from the first step, from its speed at
-    the reset, the ego would still have hit `other` as that car actually drove (its recorded
-    positions along the ego's lane at the reset; `other` ahead in that lane then). A hit is
-    judged as highway-env does: the bumper gap would close within the next frame at the present
-    closing rate."""
-    if id(other) not in spawn or spawn[id(other)][0] != spawn[id(ego)][0]:
-        return False
-    lane_index, ego_xy, v0 = spawn[id(ego)]
-    lane = ego.road.network.get_lane(lane_index)
-    s0 = lane.local_coordinates(ego_xy)[0]
-    t0, last_gap = track[0][0], np.inf
-    for t, positions in track:
-        if id(other) not in positions:
-            return False
-        t = min(t - t0, v0 / BRAKE_LIMIT_MPS2)  # the ego stops there
-        s_ego = s0 + v0 * t - BRAKE_LIMIT_MPS2 * t * t / 2
-        gap = lane.local_coordinates(positions[id(other)])[0] - s_ego - (
-            ego.LENGTH + other.LENGTH) / 2
-        if gap <= 0 or (np.isfinite(last_gap) and 2 * gap - last_gap <= 0):
-            return True
-        last_gap = gap
-    return False
 
 
 def main() -> int:

@@ -5,7 +5,17 @@ lane) changed within `CHANGE_WINDOW_S` of it, and `spawn` for a stretch that beg
 first `SPAWN_S`. A count per controller and bound follows: all stretches, at the spawn, near a
 lane change.
 
-    python experiments/comfort_breaches.py BENCH_DIR|EPISODES.csv [--controllers a,b]
+Each episode is also marked `forced` when no driver that keeps its lane could have been both
+comfortable and safe: braking as hard as nuPlan's bounds allow from the reset (the deceleration
+growing at 4.13 m/s^3 to 4.05 m/s^2, `hindsight.COMFORTABLE_BRAKING`), the ego would still
+have hit the car ahead of it in its lane at the reset, as that car actually drove. The count of
+forced episodes per controller bounds the share of comfortable episodes any such driver reaches
+on those seeds. Marked `worst case` instead (a weaker claim) when the car ahead did not force it,
+but the same braking would not have stopped the ego behind that car had it braked at
+highway-env's maximum (`LEADER_BRAKE_MPS2`) from the reset: a driver that keeps its lane and
+guarantees that stop (as the worst-case following limit does) had to leave the bounds.
+
+    python experiments/comfort_breaches.py BENCH_DIR|EPISODES.csv [--controllers a,b] [--density D]
 """
 
 import argparse
@@ -14,8 +24,9 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+from highway_env.vehicle.behavior import IDMVehicle
 
-from apf_highway import comfort
+from apf_highway import comfort, hindsight
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import select_rows
 from apf_highway.episode import drive, make_driver
@@ -26,14 +37,21 @@ CHANGE_WINDOW_S = 1.0
 SPAWN_S = 1.0
 
 
-def trajectory(spec) -> tuple[np.ndarray, np.ndarray, list, float]:
+LEADER_BRAKE_MPS2 = IDMVehicle.ACC_MAX
+
+
+def trajectory(spec) -> tuple[np.ndarray, np.ndarray, list, float, str]:
     """Rerun one episode: the ego's world velocity and heading after every policy step, its
-    lane at each, and the policy period [s] (the samples the metrics recorder takes)."""
+    lane at each, the policy period [s] (the samples the metrics recorder takes), and whether
+    leaving the bounds was `forced`, needed in the `worst case`, or neither ("") (module
+    docstring)."""
     env = make_env(spec.env, density=spec.density, env_config=spec.env_config,
                    stock_sim=spec.stock_sim)
     velocity, heading, lanes = [], [], []
+    recording = hindsight.Recording()
 
     def on_frame(env, driver) -> None:
+        recording(env)
         ego = env.unwrapped.vehicle
         velocity.append(np.array(ego.velocity, dtype=float))
         heading.append(float(ego.heading))
@@ -43,10 +61,25 @@ def trajectory(spec) -> tuple[np.ndarray, np.ndarray, list, float]:
         obs, _ = env.reset(seed=spec.seed)
         drive(env, make_driver(spec.controller, spec.params), obs, on_frame)
         dt = 1.0 / env.unwrapped.config["policy_frequency"]
+        core = env.unwrapped
+        leader = recording.car_ahead(core.vehicle, core.road.vehicles)
+        forced = _forced(recording, core.vehicle, leader) if leader is not None else ""
     finally:
         env.close()
     # the first frame is the reset; the recorder samples after each step
-    return np.array(velocity[1:]), np.array(heading[1:]), lanes[1:], dt
+    return np.array(velocity[1:]), np.array(heading[1:]), lanes[1:], dt, forced
+
+
+def _forced(recording, ego, leader) -> str:
+    """"forced", "worst case" or "" (module docstring)."""
+    gentle = hindsight.COMFORTABLE_BRAKING
+    if hindsight.braked_into(recording, ego, leader, gentle):
+        return "forced"
+    v_ego, v_leader = recording.spawn[id(ego)][2], recording.spawn[id(leader)][2]
+    if hindsight.closes(recording.gap_at_reset(ego, leader), v_ego, gentle, v_leader,
+                        hindsight.constant_braking(LEADER_BRAKE_MPS2)):
+        return "worst case"
+    return ""
 
 
 def stretches(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -70,15 +103,18 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("bench", type=Path, help="a bench folder or its episodes.csv")
     parser.add_argument("--controllers", help="only these (comma-separated)")
+    parser.add_argument("--density", type=float, help="only episodes at this density")
     args = parser.parse_args()
     try:
-        rows = select_rows(args.bench, lambda r: not float(r["comfortable"]), args.controllers)
+        rows = select_rows(args.bench, lambda r: not float(r["comfortable"]) and (
+            args.density is None or float(r["density"]) == args.density), args.controllers)
     except UsageError as exc:
         print(f"comfort_breaches: {exc}", file=sys.stderr)
         return 2
     counts: Counter = Counter()
     for r in rows:
-        velocity, heading, lanes, dt = trajectory(spec_from_row(r))
+        velocity, heading, lanes, dt, forced = trajectory(spec_from_row(r))
+        counts[(r["controller"], forced, "marked")] += 1
         series = comfort.signals(velocity, heading, dt)
         window = int(round(CHANGE_WINDOW_S / dt))
         parts = []
@@ -94,9 +130,12 @@ def main() -> int:
             if marks:
                 parts.append(f"{key} at {', '.join(marks)}")
         print(f"{r['controller']} {r['env']} d={float(r['density']):g} seed {r['seed']} "
-              f"{r['params']}: {'; '.join(parts) or 'none on the rerun'}")
+              f"{r['params']}: {'; '.join(parts) or 'none on the rerun'}"
+              f"{f' ({forced})' if forced else ''}")
     print(f"{len(rows)} uncomfortable episodes")
     for controller in sorted({c for c, _, _ in counts}):
+        print(f"  {controller}: forced in {counts[(controller, 'forced', 'marked')]}, "
+              f"in the worst case in {counts[(controller, 'worst case', 'marked')]}")
         for key in comfort.BOUNDS:
             if counts[(controller, key, "all")]:
                 print(f"  {controller}: {key} {counts[(controller, key, 'all')]} stretches, "
