@@ -143,8 +143,8 @@ class ControllerParams(_Validated):
     tau_pursuit_s: float = _p(0.1, 0.0, doc="lane heading look-ahead [s]")
     heading_offset_max_rad: float = _p(
         0.5, 0.0, math.pi / 2, strict=True,
-        doc="largest heading reference off the lane's direction [rad]; 0.7 and more overshoot "
-            "the target lane in a change from 3-6 m/s")
+        doc="largest heading reference off the lane's direction [rad]; from 0.6 a lane change "
+            "at 3-8 m/s can swing past the new lane's centre line")
     lane_change: bool = True
     lane_gain_mps: float = _p(2.0, 0.0, doc="speed gain needed to change lane [m/s]")
     lane_potential_gain: float = _p(3.0, 0.0, doc="lane cost per unit of potential [m/s]")

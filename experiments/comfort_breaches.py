@@ -35,9 +35,8 @@ from apf_highway.highway import make_env
 
 CHANGE_WINDOW_S = 1.0
 SPAWN_S = 1.0
-
-
 LEADER_BRAKE_MPS2 = IDMVehicle.ACC_MAX
+"""The worst case of the car ahead: highway-env's hardest braking [m/s^2]."""
 
 
 def trajectory(spec) -> tuple[np.ndarray, np.ndarray, list, float, str]:

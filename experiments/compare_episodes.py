@@ -2,11 +2,13 @@
 ones) episode by episode, for the episodes both runs hold.
 
     python experiments/compare_episodes.py OLD NEW [--controllers a,b] [--ignore-sim]
+                                           [--ignore-param KEY]
 
 OLD, NEW: a bench output folder (its results.sqlite, full precision) or an episodes.csv file
 (as written, rounded). Two folders are compared at full precision; a folder against a CSV is
 read as the episodes.csv it would write (`exports.episode_rows`, six digits). Prints how many
-episodes are in both and how many match exactly; exits 1 if any differs.
+episodes are in both and how many match exactly; exits 1 if any differs. `--ignore-param KEY`
+pairs rows whose params differ only in KEY: a run with `--set KEY=...` against one without.
 """
 
 import argparse
@@ -26,10 +28,12 @@ BEHAVIOUR = ("crashed", "offroad", "sim_time_s", "distance_m", "mean_speed_mps",
              "min_gap_m", "rms_jerk_mps3", "lane_changes")
 
 
-def _without_sim(params: str) -> str:
-    """A row's params without the stock-road marker (to pair a --stock-sim run with its twin)."""
+def without(params: str, keys) -> str:
+    """A row's params without `keys` (`sim.stock`, the stock-road marker: to pair a --stock-sim
+    run with its twin; a parameter set in one run only)."""
     values = json.loads(params)
-    values.pop("sim.stock", None)
+    for key in keys:
+        values.pop(key, None)
     return json.dumps(values, separators=(",", ":"))
 
 
@@ -56,6 +60,8 @@ def main() -> int:
     parser.add_argument("--controllers", help="only these (comma-separated)")
     parser.add_argument("--ignore-sim", action="store_true",
                         help="pair rows that differ only in the stock-road marker")
+    parser.add_argument("--ignore-param", action="append", default=[], metavar="KEY",
+                        help="pair rows whose params differ only in KEY (repeatable)")
     args = parser.parse_args()
     try:
         as_csv = not (args.old.is_dir() and args.new.is_dir())
@@ -63,8 +69,9 @@ def main() -> int:
     except (OSError, sqlite3.Error, KeyError, UsageError) as exc:
         print(f"compare_episodes: cannot read the runs: {exc}", file=sys.stderr)
         return 2
-    if args.ignore_sim:
-        old, new = ({(k[0], k[1], k[2], _without_sim(k[3]), k[4]): v for k, v in run.items()}
+    ignored = args.ignore_param + (["sim.stock"] if args.ignore_sim else [])
+    if ignored:
+        old, new = ({(k[0], k[1], k[2], without(k[3], ignored), k[4]): v for k, v in run.items()}
                     for run in (old, new))
     wanted = set(args.controllers.split(",")) if args.controllers else None
     common = [k for k in new if k in old and (wanted is None or k[0] in wanted)]

@@ -39,3 +39,11 @@ def test_a_folder_without_a_store_is_refused_and_left_empty(tmp_path, monkeypatc
     assert load("compare_episodes").main() == 2
     assert "holds no results.sqlite" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_an_ignored_parameter_is_taken_off_the_params_and_nothing_else():
+    without = load("compare_episodes").without
+    params = '{"controller.heading_offset_max_rad":0.785,"env.duration":25,"sim.stock":true}'
+    assert without(params, ["controller.heading_offset_max_rad", "sim.stock"]) == (
+        '{"env.duration":25}')
+    assert without(params, ["field.kv"]) == params
