@@ -106,18 +106,20 @@ COMFORTABLE_BRAKING = jerk_limited_braking(-comfort.MIN_LON_ACCEL_MPS2,
 """The hardest braking within nuPlan's comfort bounds: 4.13 m/s^3 up to 4.05 m/s^2."""
 
 
-def braked_into(recording: Recording, ego, other, profile: Profile) -> bool:
-    """Braking by `profile` from its speed at the reset, along its lane then, the ego would have
-    hit `other` as that car actually drove (`other` ahead in that lane at the reset; False
-    otherwise, or if `other` left the road). A hit is judged as highway-env does: the bumper
-    gap would close within the next frame at the present closing rate."""
+def braked_into(recording: Recording, ego, other, profile: Profile) -> bool | None:
+    """Braking by `profile` from its speed at the reset, along its lane then, would the ego have
+    hit `other` as that car actually drove (`other` ahead in that lane at the reset)? True: a hit
+    within the recording, judged as highway-env does (the bumper gap would close within the next
+    frame at the present closing rate). None, undecided: the recording ends (an episode ends at
+    the ego's own crash) while the replayed ego still moves and the gap still closes. False
+    otherwise: no hit, `other` not ahead in the lane at the reset, or off the road."""
     spawn = recording.spawn
     if id(other) not in spawn or id(ego) not in spawn or spawn[id(other)][0] != spawn[id(ego)][0]:
         return False
     lane_index, ego_xy, v0 = spawn[id(ego)]
     lane = ego.road.network.get_lane(lane_index)
     s0 = lane.local_coordinates(ego_xy)[0]
-    t0, last_gap = recording.track[0][0], math.inf
+    t0, last_gap, t, closing = recording.track[0][0], math.inf, 0.0, False
     for t, positions in recording.track:
         if id(other) not in positions:
             return False
@@ -125,5 +127,6 @@ def braked_into(recording: Recording, ego, other, profile: Profile) -> bool:
                - (ego.LENGTH + other.LENGTH) / 2)
         if gap <= 0 or (math.isfinite(last_gap) and 2 * gap - last_gap <= 0):
             return True
-        last_gap = gap
-    return False
+        closing, last_gap = gap < last_gap, gap
+    still_moving = profile(t - t0 + 0.1, v0) > profile(t - t0, v0)
+    return None if still_moving and closing else False

@@ -18,7 +18,8 @@ Each crash is also marked
   own leader does brake at its maximum;
 - `unavoidable by braking` when, braking at `BRAKE_LIMIT_MPS2` (6 m/s^2, the most any car on
   the road brakes) from the first step, the ego would still have hit the other car as that car
-  actually drove (recorded);
+  actually drove (recorded); `braking undecided` when the recording, which ends at the crash,
+  ends before that replay could tell (the replayed ego still moving, the gap still closing);
 - `other crashed first` when the other car had crashed before it was hit (a pile-up).
 
 Prints one line per crash (seed, time, cause, at fault, speeds) and the count per controller.
@@ -141,7 +142,8 @@ def main() -> int:
         fault = "at fault" if float(r["crashed_at_fault"]) else "not at fault"
         spawn = ", spawned unsafe" if story["spawned_unsafe"] else ""
         spawn += ", other crashed first" if story["other_crashed_first"] else ""
-        spawn += ", unavoidable by braking" if story["unavoidable"] else ""
+        spawn += {True: ", unavoidable by braking", None: ", braking undecided",
+                  False: ""}[story["unavoidable"]]
         counts[(r["controller"], story["cause"], fault + spawn)] += 1
         print(f"{r['controller']} {r['env']} d={float(r['density']):g} seed {r['seed']} "
               f"{r['params']}: t={story['t_s']:.1f} s, {story['cause']}, {fault}{spawn}, ego "

@@ -72,7 +72,7 @@ def trajectory(spec) -> tuple[np.ndarray, np.ndarray, list, float, str]:
 def _forced(recording, ego, leader) -> str:
     """"forced", "worst case" or "" (module docstring)."""
     gentle = hindsight.COMFORTABLE_BRAKING
-    if hindsight.braked_into(recording, ego, leader, gentle):
+    if hindsight.braked_into(recording, ego, leader, gentle) is True:
         return "forced"
     v_ego, v_leader = recording.spawn[id(ego)][2], recording.spawn[id(leader)][2]
     if hindsight.closes(recording.gap_at_reset(ego, leader), v_ego, gentle, v_leader,

@@ -72,3 +72,19 @@ def test_a_car_braking_at_six_closes_on_a_comfortable_ego_only_when_near():
     assert not hindsight.closes(40.0, 25.0, gentle, 25.0, hard)
     assert not hindsight.closes(0.5, 25.0, hard, 25.0, hard)  # the same brakes keep the gap
     assert hindsight.closes(0.5, 25.0, hard, 24.0, hard)  # closing at 1 m/s, 0.5 s to go
+
+
+def test_a_recording_that_ends_while_the_gap_still_closes_is_undecided():
+    """The scene above, its recording cut 1 s in (as an episode ends at the ego's crash): the
+    comfortable replay is still closing on the leader then, so the replay cannot tell."""
+    env, obs = staged_scene("highway-v0", (1, 100.0, 25.0), [(1, 120.0, 25.0)], duration_s=6)
+    env.unwrapped.road.vehicles[-1].target_speed = 0.0
+    recording = hindsight.Recording()
+    drive(env, _Brake(), obs, recording)
+    core = env.unwrapped
+    ego, leader = core.vehicle, core.road.vehicles[-1]
+    env.close()
+    recording.track = [frame for frame in recording.track if frame[0] <= 1.0]
+    assert hindsight.braked_into(recording, ego, leader, hindsight.COMFORTABLE_BRAKING) is None
+    # braking at 6 keeps the 15 m: the gap is not closing when the recording ends
+    assert hindsight.braked_into(recording, ego, leader, hindsight.constant_braking(6.0)) is False
