@@ -2,12 +2,13 @@
 it behind a car ahead as that car actually drove?
 
 `Recording` keeps every car's lane, position and speed at the reset and every car's position at
-each frame (an `episode.drive` frame hook); `braked_into` replays a braking profile of the ego
-along its lane at the reset against one car's recorded positions, and `closes` against a car
-assumed to brake by a given profile. The profiles are distances
-travelled [m] after t [s] from a speed v0 [m/s]: `constant_braking` (the road's limit, for
-`experiments/collision_causes.py`) and `jerk_limited_braking` (the hardest braking that nuPlan's
-comfort bounds allow, for `experiments/comfort_breaches.py`). The car ahead is taken not to
+each frame (an `episode.drive` frame hook). `braked_into` replays a braking profile of the ego
+along its lane at the reset against one car's recorded positions (hit, no hit, or undecided
+when the recording ends first); `closes` replays it against a car assumed to brake by a given
+profile. The profiles are distances travelled [m] after t [s] from a speed v0 [m/s]:
+`constant_braking` (the road's limit, for `experiments/collision_causes.py`) and
+`jerk_limited_braking` (`COMFORTABLE_BRAKING`: the hardest braking within nuPlan's comfort
+bounds, for `experiments/comfort_breaches.py` and `spawn_gaps.py`). The car ahead is taken not to
 react to the ego behind it, which holds for highway-env's IDM cars in their own lane.
 """
 

@@ -88,7 +88,7 @@ def _classify(core, ego, history, recording) -> dict:
         return story
     other = min(hit, key=lambda v: np.linalg.norm(v.position - ego.position))
     story["other_speed_mps"] = float(other.speed)
-    story["spawned_unsafe"] = _spawned_unsafe(recording.spawn, ego, other)
+    story["spawned_unsafe"] = _spawned_unsafe(recording, ego, other)
     story["unavoidable"] = braked_into(recording, ego, other, constant_braking(BRAKE_LIMIT_MPS2))
     before = history[-2] if len(history) > 1 else {}
     story["other_crashed_first"] = id(other) in before and before[id(other)][2]
@@ -108,19 +108,16 @@ def _classify(core, ego, history, recording) -> dict:
     return story
 
 
-def _spawned_unsafe(spawn, ego, other) -> bool:
+def _spawned_unsafe(recording, ego, other) -> bool:
     """At the reset, `other` was ahead in the ego's lane inside the ego's worst-case stopping
     distance (see the module docstring)."""
-    if id(other) not in spawn:
+    spawn = recording.spawn
+    if id(other) not in spawn or spawn[id(other)][0] != spawn[id(ego)][0]:
         return False
-    ego_lane, ego_xy, ego_v = spawn[id(ego)]
-    lane, xy, v = spawn[id(other)]
-    if lane != ego_lane:
-        return False
-    s_ego, s_other = (ego.road.network.get_lane(lane).local_coordinates(p)[0] for p in (ego_xy, xy))
-    gap = s_other - s_ego - (ego.LENGTH + other.LENGTH) / 2
-    return s_other > s_ego and (gap <= 0 or worst_case_need(
-        ego_v, v, gap, IDMVehicle.ACC_MAX) > EGO_BRAKE_MPS2)
+    gap = recording.gap_at_reset(ego, other)
+    centre_ahead = gap > -(ego.LENGTH + other.LENGTH) / 2
+    return centre_ahead and (gap <= 0 or worst_case_need(
+        spawn[id(ego)][2], spawn[id(other)][2], gap, IDMVehicle.ACC_MAX) > EGO_BRAKE_MPS2)
 
 
 def main() -> int:

@@ -20,10 +20,9 @@ from apf_highway.bench import parse_seeds
 from apf_highway.errors import UsageError
 from apf_highway.highway import make_env
 
-BRAKINGS = {
-    "within nuPlan's bounds": hindsight.COMFORTABLE_BRAKING,
-    "at 6 m/s^2": hindsight.constant_braking(IDMVehicle.ACC_MAX),
-}
+ROAD_LIMIT = hindsight.constant_braking(IDMVehicle.ACC_MAX)
+"""Braking at highway-env's maximum: the ego's second way of braking, and the car ahead's."""
+BRAKINGS = {"within nuPlan's bounds": hindsight.COMFORTABLE_BRAKING, "at 6 m/s^2": ROAD_LIMIT}
 
 
 def too_close(density: float, seed: int) -> dict[str, bool]:
@@ -39,8 +38,7 @@ def too_close(density: float, seed: int) -> dict[str, bool]:
             return dict.fromkeys(BRAKINGS, False)
         gap = recording.gap_at_reset(ego, leader)
         v_ego, v_leader = recording.spawn[id(ego)][2], recording.spawn[id(leader)][2]
-        worst = hindsight.constant_braking(IDMVehicle.ACC_MAX)
-        return {name: hindsight.closes(gap, v_ego, braking, v_leader, worst)
+        return {name: hindsight.closes(gap, v_ego, braking, v_leader, ROAD_LIMIT)
                 for name, braking in BRAKINGS.items()}
     finally:
         env.close()
