@@ -227,6 +227,15 @@ class ControllerParams(_Validated):
                             "(step.goal_seek_speed), dropping back by the gap to open over this "
                             "time, at least seek_dv; 0 = only the plain seek_dv drop behind the "
                             "goal side's car [s]")
+    goal_plan_horizon_s: float = _p(
+        0.0, 0.0, 30.0, doc="goal lane: from this long before the plan's point of leaving its "
+                            "lane, the ego lines up with the gap beside that costs least among "
+                            "those it can reach within this time (step.cheapest_gap_speed); 0 = "
+                            "off (the default: no gain on the evaluation seeds, docs/tuning.md), "
+                            "only goal_seek_time_s's line-up once urgent [s]")
+    goal_plan_drop_mps: float = _p(
+        8.0, 0.0, 100.0, doc="goal lane: the gap plan lines up at most this much slower than "
+                             "the gap's leader [m/s]")
     goal_k_lane: float = _p(
         0.9, 0.0, 5.0, doc="goal lane: the lane attraction's gain while the ego is on its way to "
                            "the goal lane; 0 = road.k_lane, as elsewhere [1/s]")

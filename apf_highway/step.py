@@ -693,9 +693,22 @@ def goal_state(roles, current, s_ego, cp):
     if not (math.isfinite(room) and room > 0) or changes == 0:
         return 0, False
     direction = 1 if changes > 0 else -1
-    leave_at = roles[current, ROLE_GOAL_START_M] - (
+    return direction, s_ego >= goal_leave_at(roles, current, cp)
+
+
+@_jit
+def next_leave_at(roles, k, cp):
+    """Where the plan leaves lane k, which the ego changes into (`goal_leave_at`), or NaN when
+    lane k is the goal lane."""
+    return np.nan if roles[k, ROLE_GOAL_CHANGES] == 0 else goal_leave_at(roles, k, cp)
+
+
+@_jit
+def goal_leave_at(roles, current, cp):
+    """Where the plan of `goal_state` leaves lane `current` towards the goal lane: arc length
+    [m]."""
+    return roles[current, ROLE_GOAL_START_M] - (
         cp.goal_change_time_s * roles[current, ROLE_GOAL_LEAD_MPS])
-    return direction, s_ego >= leave_at
 
 
 @_jit
@@ -858,6 +871,121 @@ def goal_seek_speed(nb, k, v_ego, v_max, cp):
     return max(nb.v_rear[k] - _drop_dv(shortfall, cp), 0.0)
 
 
+GAP_PLAN_STEP_S = 0.2
+"""Time step of the gap plan's search (`cheapest_gap_speed`) [s]."""
+GAP_PLAN_SPEED_STEP_MPS = 1.0
+"""Spacing of the speeds the gap plan tries (`cheapest_gap_speed`) [m/s]."""
+
+
+@_jit
+def speed_profile(v0, u, t, a_up, b_down):
+    """(distance [m], speed [m/s]) after t [s] of going from v0 to u [m/s] at a_up (faster) or
+    b_down (slower) [m/s^2], then holding u."""
+    rate = a_up if u >= v0 else -b_down
+    t_change = (u - v0) / rate if rate != 0.0 else 0.0
+    if t <= t_change:
+        return v0 * t + 0.5 * rate * t * t, v0 + rate * t
+    return v0 * t_change + 0.5 * rate * t_change * t_change + u * (t - t_change), u
+
+
+@_jit
+def cheapest_gap_speed(s_ego, v_ego, v_max, lane_d, k, obs_sd, obs_v, lane_width, own_gap,
+                       v_own, s_allowed, s_next, fp, cp):
+    """The gap plan of a change towards the goal lane into lane k: the speed [m/s] to line up
+    at with the gap of lane k that costs least, or NaN when none is reachable within
+    `goal_plan_horizon_s`.
+
+    Lane k's cars (centres within half a lane and a car's width of lane_d[k] [m]) are taken to
+    hold their speed. Each gap between two of them (and before the first, after the last) is
+    tried with every speed u from 0 to v_max in `GAP_PLAN_SPEED_STEP_MPS`, at most
+    `goal_plan_drop_mps` below the gap's leader (its follower when it has none), reached at
+    a_max or `goal_b_safe_mps2` and then held, every `GAP_PLAN_STEP_S`. A change is possible
+    where the checks pass (`lane_checks` committed, with `goal_b_safe_mps2`, on the predicted
+    gaps and speeds; with `worst_case_following`, the stop behind the new leader needs at most
+    `follow_engage_mps2` too, so that the ego does not brake at once), the ego has stayed
+    `safe_gap_min_m` behind its own leader (bumper gap own_gap [m], speed v_own [m/s]; inf for
+    none) and has reached s_allowed [m], where the change may start. Its cost is the time to it
+    plus the time, at the gap's speed, of the distance between where it puts the ego and
+    s_next [m], where the plan leaves lane k (none when s_next is NaN: lane k is the goal). Of
+    equal costs, the speed nearest v_ego."""
+    half_overlap = (lane_width + fp.width_m) / 2
+    n = 0
+    idx = np.empty(obs_sd.shape[0], dtype=np.int64)
+    for i in range(obs_sd.shape[0]):
+        if abs(obs_sd[i, 1] - lane_d[k]) < half_overlap and obs_v[i, 0] >= -cp.oncoming_speed_mps:
+            idx[n] = i
+            n += 1
+    order = idx[:n][np.argsort(obs_sd[idx[:n], 0])]
+    n_speeds = int(v_max / GAP_PLAN_SPEED_STEP_MPS) + 2
+    speeds = np.empty(n_speeds)
+    for m in range(n_speeds - 1):
+        speeds[m] = min(m * GAP_PLAN_SPEED_STEP_MPS, v_max)
+    speeds[n_speeds - 1] = min(v_ego, v_max)
+    one = Neighbours(np.full(1, np.inf), np.full(1, np.inf), np.full(1, np.inf), np.zeros(1),
+                     np.full(1, np.inf), np.zeros(1))
+    steps = int(cp.goal_plan_horizon_s / GAP_PLAN_STEP_S)
+    best, best_cost = np.nan, np.inf
+    for m in range(n_speeds):
+        for step in range(steps + 1):
+            t = step * GAP_PLAN_STEP_S
+            dist, v = speed_profile(v_ego, speeds[m], t, cp.a_max_mps2, cp.goal_b_safe_mps2)
+            if math.isfinite(own_gap) and own_gap + v_own * t - dist < cp.safe_gap_min_m:
+                break  # it would have run into its leader
+            s_now = s_ego + dist
+            if s_now < s_allowed or t > best_cost:
+                continue
+            for g in range(n + 1):  # gap g lies between order[g - 1] and order[g]
+                one.gap_front[0], one.v_front[0] = np.inf, np.inf
+                one.gap_rear[0], one.v_rear[0] = np.inf, 0.0
+                if g < n:
+                    lead = order[g]
+                    one.gap_front[0] = obs_sd[lead, 0] + obs_v[lead, 0] * t - s_now - fp.length_m
+                    one.v_front[0] = obs_v[lead, 0]
+                if g > 0:
+                    follow = order[g - 1]
+                    one.gap_rear[0] = s_now - obs_sd[follow, 0] - obs_v[follow, 0] * t - (
+                        fp.length_m)
+                    one.v_rear[0] = obs_v[follow, 0]
+                v_gap = one.v_front[0] if g < n else (one.v_rear[0] if g > 0 else v_max)
+                if speeds[m] < v_gap - cp.goal_plan_drop_mps:
+                    continue
+                front_gap, rear_gap, front_closing, rear_closing = lane_checks(
+                    one, 0, v, cp, True, cp.goal_b_safe_mps2)
+                if not (front_gap and rear_gap and front_closing and rear_closing):
+                    continue
+                if cp.worst_case_following and g < n and worst_case_need(
+                        v, one.v_front[0], max(one.gap_front[0] - cp.brake_gap_min_m,
+                                               MIN_ROOM_M),
+                        cp.leader_brake_mps2) > cp.follow_engage_mps2:
+                    continue  # the ego would brake behind its new leader at once
+                cost = t
+                if not math.isnan(s_next):
+                    cost += abs(s_next - s_now) / max(min(v_gap, v_max), MIN_STEER_SPEED_MPS)
+                if cost < best_cost or (cost == best_cost and abs(speeds[m] - v_ego) < abs(
+                        best - v_ego)):
+                    best, best_cost = speeds[m], cost
+    return best
+
+
+@_jit
+def goal_plan_speed(scene, lane, nb, v_max, fp, cp):
+    """The gap plan (`cheapest_gap_speed`) of the next change towards the goal lane from the
+    ego's lane `lane`: its line-up speed [m/s], or NaN when there is none (no goal, no gap
+    within reach, or the plan's point of leaving `lane` more than `goal_plan_horizon_s` ahead
+    at the ego's speed)."""
+    roles, s_ego, v_ego = scene.lane_roles, scene.ego_sd[0], scene.ego_v[0]
+    direction = goal_state(roles, lane, s_ego, cp)[0]
+    k = lane + direction
+    if direction == 0 or not 0 <= k < scene.lane_d.shape[0]:
+        return np.nan
+    leave_at = goal_leave_at(roles, lane, cp)
+    if leave_at - s_ego >= max(v_ego, 0.0) * cp.goal_plan_horizon_s:
+        return np.nan
+    return cheapest_gap_speed(s_ego, v_ego, v_max, scene.lane_d, k, scene.obs_sd, scene.obs_v,
+                              scene.lane_width_m, nb.gap_front[lane], nb.v_front[lane], leave_at,
+                              next_leave_at(roles, k, cp), fp, cp)
+
+
 @_jit
 def _drop_dv(shortfall_m, cp):
     """How much slower than a car the ego drops back to open `shortfall_m` [m] of gap: the
@@ -943,25 +1071,31 @@ def edge_barrier(d_m, d_min_m, d_max_m, half_width_m, rp):
 
 
 @_jit
-def desired_speed(v_mps, v_des_mps, rp):
-    """Acceleration towards the desired speed: k_speed (v_des - v) [m/s^2]."""
+def desired_speed(v_mps, v_des_mps, rp, cp, lining_up, dt):
+    """Acceleration towards the desired speed: k_speed (v_des - v) [m/s^2]. With `lining_up`
+    (v_des is the gap plan's line-up speed, `goal_plan_speed`), v_des within the policy step dt
+    [s] instead, at most a_max and `goal_b_safe_mps2` of braking: the speed profile the plan
+    assumed (`speed_profile`)."""
+    if lining_up:
+        return min(max((v_des_mps - v_mps) / dt, -cp.goal_b_safe_mps2), cp.a_max_mps2)
     return rp.k_speed * (v_des_mps - v_mps)
 
 
 @_jit
-def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0, ramp=False):
-    """Acceleration [m/s^2]: goal term towards v_des [m/s] + k_long x the in-path repulsion
-    `push`, capped by braking authority (once the braking need `need` [m/s^2] exceeds
-    `brake_engage_mps2`, brake at least that hard; below it ramped in with `ramp`: `need_limit`)
-    and by the worst-case following limit
-    (`following_limit` of `stop` [m/s^2]); braking beyond b_max, up to `b_emergency_mps2`, only
+def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0, ramp=False,
+                 lining_up=False):
+    """Acceleration [m/s^2]: goal term towards v_des [m/s] (`desired_speed`, with `lining_up`)
+    + k_long x the in-path repulsion `push`, capped by braking authority (once the braking need
+    `need` [m/s^2] exceeds `brake_engage_mps2`, brake at least that hard; below it ramped in
+    with `ramp`: `need_limit`) and by the worst-case following limit (`following_limit` of
+    `stop` [m/s^2]); braking beyond b_max, up to `b_emergency_mps2`, only
     when `need` or `stop` asks more than b_max; changed from the last command `last` [m/s^2] by at
     most the jerk limit (`jerk_limited`); never below the speed `v_floor` [m/s, <= 0:
     `reverse_floor`], which is the desired speed when it is below 0 (backing off a car rolling
     back: the ego keeps pace with it)."""
     if v_floor < 0.0:
         v_des = v_floor
-    accel = desired_speed(v_s, v_des, rp) + cp.k_long * push
+    accel = desired_speed(v_s, v_des, rp, cp, lining_up, dt) + cp.k_long * push
     accel = min(max(accel, -cp.b_max_mps2), cp.a_max_mps2, following_limit(stop, cp))
     accel = min(accel, need_limit(need, ramp, cp))
     emergency = need < -cp.b_max_mps2 or stop > cp.b_max_mps2
@@ -1096,10 +1230,16 @@ def control_step(scene, config, state, field, road, controller):
     if target != current:
         push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
                                       lane_d[target], fp, cp)
+    lining_up = False
+    if cp.goal_plan_horizon_s > 0.0 and target == current:
+        planned = goal_plan_speed(scene, current, nb, v_max, fp, cp)
+        if not math.isnan(planned):
+            lining_up = True
+            speed_cap = planned if planned < v_max else np.inf
     v_des = min(v_max, speed_cap)
     v_floor = reverse_floor(ego_sd, scene.obs_sd, scene.obs_v, fp, cp)
     accel = longitudinal(ego_v[0], v_des, push, need, stop, st.accel_mps2, cf.dt_s, rp, cp,
-                         v_floor, cp.lane_brake_ramp)
+                         v_floor, cp.lane_brake_ramp, lining_up)
     st.accel_mps2 = accel
     half_width = scene.lane_width_m / 2
     d_min, d_max = lane_d.min() - half_width, lane_d.max() + half_width  # road edges
