@@ -1,5 +1,5 @@
-"""experiments/spawn_gaps.py and experiments/slow_lane_change.py: bad input exits 2 with one
-line; spawn_gaps judges a seed as the hindsight replay does."""
+"""experiments/spawn_gaps.py, slow_lane_change.py and overspeed.py: bad input exits 2 with one
+line; spawn_gaps judges a seed as the hindsight replay does; overspeed's table."""
 
 import sys
 
@@ -12,6 +12,7 @@ from experiment_scripts import load
     ("spawn_gaps", ["--density", "0"], "must be > 0"),
     ("slow_lane_change", ["--caps", "0.5,abc"], "not a comma list"),
     ("slow_lane_change", ["--caps", "2.0"], "(0, pi/2]"),
+    ("overspeed", ["/no/such/run"], "cannot read episodes"),
 ])
 def test_bad_input_is_refused_with_one_line(script, argv, message, monkeypatch, capsys):
     monkeypatch.setattr(sys, "argv", [f"{script}.py", *argv])
@@ -29,3 +30,30 @@ def test_a_spawn_too_close_for_the_road_limit_is_too_close_for_comfort():
     assert any(v["at 6 m/s^2"] for v in verdicts)
     assert any(v["within nuPlan's bounds"] and not v["at 6 m/s^2"] for v in verdicts)
     assert not all(v["within nuPlan's bounds"] for v in verdicts)
+
+
+def _episodes_csv(path, rows, columns):
+    lines = [",".join(columns)] + [",".join(str(r[c]) for c in columns) for r in rows]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_overspeed_counts_the_compliant_episodes_and_the_largest_excess(tmp_path):
+    columns = ("controller", "env", "density", "params", "seed", "max_overspeed_mps",
+               "speed_limit_ok")
+    rows = [dict(controller="a", env="exit-v0", density=1.5, params="{}", seed=s,
+                 max_overspeed_mps=over, speed_limit_ok=int(over <= 2.23))
+            for s, over in enumerate((0.0, 1.0, 6.0))]
+    _episodes_csv(tmp_path / "episodes.csv", rows, columns)
+    from apf_highway.compare import load_rows
+    table = load("overspeed").overspeed_table(load_rows(tmp_path / "episodes.csv"))
+    assert table == [("exit-v0", "a", 1.5, "{}", 3, pytest.approx(2 / 3), 1.0, 6.0)]
+
+
+def test_overspeed_refuses_a_run_without_the_metric(tmp_path, monkeypatch, capsys):
+    columns = ("controller", "env", "density", "params", "seed")
+    _episodes_csv(tmp_path / "episodes.csv", [dict(controller="a", env="exit-v0", density=1,
+                                                   params="{}", seed=0)], columns)
+    monkeypatch.setattr(sys, "argv", ["overspeed.py", str(tmp_path / "episodes.csv")])
+    assert load("overspeed").main() == 2
+    err = capsys.readouterr().err
+    assert "no max_overspeed_mps" in err and err.count("\n") == 1
