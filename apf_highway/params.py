@@ -212,6 +212,8 @@ class ControllerParams(_Validated):
         2.5, 0.0, 30.0, doc="overtake: time to get back into the home lane after passing [s]")
     overtake_end_margin_m: float = _p(
         150.0, 0.0, 1e4, doc="overtake: over this far short of the end of the road [m]")
+    # a change under way drives within the speed limit of the lane it goes to as well
+    target_speed_limit: bool = True
     goal_change_time_s: float = _p(
         2.0, 0.0, 60.0, doc="goal lane: the plan spends this long in each lane still to cross, "
                            "at its speed limit, and enters the goal lane where it begins; a "

@@ -23,6 +23,7 @@ from apf_highway.step import (
     ROLE_GOAL_LEAD_MPS,
     ROLE_GOAL_START_M,
     ROLE_ONCOMING,
+    ROLE_SPEED_LIMIT_MPS,
     VEHICLE_LENGTH_M,
     perceive_straight,
     straight_coords,
@@ -124,6 +125,7 @@ def lane_roles(network, lanes: tuple, goal: tuple | None = None) -> np.ndarray:
     roles[:, ROLE_GOAL_START_M] = -np.inf
     for k, index in enumerate(lanes):
         lane = network.get_lane(index)
+        roles[k, ROLE_SPEED_LIMIT_MPS] = lane.speed_limit or 0.0
         start, end = lane.position(0.0, 0.0), lane.position(lane.length, 0.0)
         for reverse in network.graph.get(index[1], {}).get(index[0], []):
             if (np.linalg.norm(reverse.position(0.0, 0.0) - end) < SAME_POINT_M and np.linalg.norm(

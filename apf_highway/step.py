@@ -76,9 +76,11 @@ START_X, START_Y, DIR_X, DIR_Y, LAT_X, LAT_Y, LENGTH, WIDTH, SPEED_LIMIT = range
 # positive; 0 on the goal lane or without a goal); the arc length on the lane by which the goal
 # lane must be reached [m] (inf without a goal: exit-v0's exit lane ends there); the arc length
 # on the lane where the goal lane begins [m] (-inf without a goal); the sum of the speed limits
-# of the lanes still to cross after this one, before the goal lane [m/s].
-ROLE_ONCOMING, ROLE_GOAL_CHANGES, ROLE_GOAL_END_M, ROLE_GOAL_START_M, ROLE_GOAL_LEAD_MPS = range(5)
-ROLE_COLUMNS = 5
+# of the lanes still to cross after this one, before the goal lane [m/s]; the lane's own speed
+# limit [m/s] (0 for none).
+(ROLE_ONCOMING, ROLE_GOAL_CHANGES, ROLE_GOAL_END_M, ROLE_GOAL_START_M, ROLE_GOAL_LEAD_MPS,
+ ROLE_SPEED_LIMIT_MPS) = range(6)
+ROLE_COLUMNS = 6
 
 # Columns of a path table (`route.Route.table`): one row per sample along a route: position [m],
 # heading [rad], arc length [m], lane width [m], speed limit [m/s] (inf for none), curvature
@@ -1230,6 +1232,8 @@ def control_step(scene, config, state, field, road, controller):
     if target != current:
         push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
                                       lane_d[target], fp, cp)
+        if cp.target_speed_limit and scene.lane_roles[target, ROLE_SPEED_LIMIT_MPS] > 0.0:
+            v_max = min(v_max, scene.lane_roles[target, ROLE_SPEED_LIMIT_MPS])
     lining_up = False
     if cp.goal_plan_horizon_s > 0.0 and target == current:
         planned = goal_plan_speed(scene, current, nb, v_max, fp, cp)

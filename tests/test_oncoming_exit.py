@@ -48,6 +48,7 @@ def test_exit_roles_count_the_changes_to_the_exit_lane_and_where_it_ends():
     np.testing.assert_allclose(first[:, step.ROLE_GOAL_LEAD_MPS],
                                [sum(limits[k + 1:]) for k in range(6)])
     np.testing.assert_allclose(second[:, step.ROLE_GOAL_START_M], 0.0)
+    np.testing.assert_allclose(first[:, step.ROLE_SPEED_LIMIT_MPS], limits)  # each lane's own
 
 
 def _exit_roles(network_lanes=6):
@@ -218,6 +219,22 @@ def test_the_ego_in_the_far_lane_takes_the_exit(blocked):
     assert metrics.arrived and not metrics.crashed and not metrics.offroad
     # six changes; one made across the road's segment boundary (x = 400 m) is not counted
     assert metrics.lane_changes >= 5
+
+
+@pytest.mark.episode
+def test_a_change_into_a_slower_lane_keeps_to_its_speed_limit():
+    """The empty exit-v0 road of the far-lane scene: each lane towards the exit is 3.4 m/s
+    slower. Driving within the limit of the lane a change goes to (the default) keeps the ego
+    within 3 m/s of its lane's limit; within the old lane's only, it is 5-6 m/s over."""
+    over = {}
+    for on in (True, False):
+        env, obs = staged_scene("exit-v0", (0, 150.0, 25.0), [], duration_s=18.0)
+        params = PARAMS.with_overrides({"controller.target_speed_limit": on})
+        metrics = drive(env, APFController("focal-relative", params), obs)
+        env.close()
+        assert metrics.arrived and not metrics.crashed
+        over[on] = metrics.max_overspeed_mps
+    assert over[True] < 3.0 < 5.0 < over[False]
 
 
 @pytest.mark.episode
