@@ -1,5 +1,6 @@
-"""experiments/spawn_gaps.py, slow_lane_change.py and overspeed.py: bad input exits 2 with one
-line; spawn_gaps judges a seed as the hindsight replay does; overspeed's table."""
+"""experiments/spawn_gaps.py, slow_lane_change.py, overspeed.py and lane_trace.py: bad input
+exits 2 with one line; spawn_gaps judges a seed as the hindsight replay does; overspeed's table;
+lane_trace's entries."""
 
 import sys
 
@@ -13,6 +14,8 @@ from experiment_scripts import load
     ("slow_lane_change", ["--caps", "0.5,abc"], "not a comma list"),
     ("slow_lane_change", ["--caps", "2.0"], "(0, pi/2]"),
     ("overspeed", ["/no/such/run"], "cannot read episodes"),
+    ("lane_trace", ["--controller", "nope"], "unknown controller"),
+    ("lane_trace", ["--set", "controller.nope=1"], "unknown parameter"),
 ])
 def test_bad_input_is_refused_with_one_line(script, argv, message, monkeypatch, capsys):
     monkeypatch.setattr(sys, "argv", [f"{script}.py", *argv])
@@ -57,3 +60,15 @@ def test_overspeed_refuses_a_run_without_the_metric(tmp_path, monkeypatch, capsy
     assert load("overspeed").main() == 2
     err = capsys.readouterr().err
     assert "no max_overspeed_mps" in err and err.count("\n") == 1
+
+
+def test_lane_trace_lists_each_lane_the_ego_enters():
+    """exit-v0 on a test seed: the first entry is the start lane at the reset, and every entry
+    is a lane other than the one before, in time order."""
+    from apf_highway.episode import EpisodeSpec
+
+    entries, metrics = load("lane_trace").lane_entries(EpisodeSpec("exit-v0", "focal-relative",
+                                                                   2041))
+    assert entries[0][0] == 0.0 and entries[0][1] == ("0", "1", 0)
+    assert all(a[1] != b[1] and a[0] < b[0] for a, b in zip(entries, entries[1:], strict=False))
+    assert len(entries) >= 2 and metrics.steps > 10
