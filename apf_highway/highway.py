@@ -371,7 +371,8 @@ def staged_route_scene(env_id: str, ego: tuple[tuple, float, float],
     (env, first observation). The env's own cars are removed (intersection-v0 spawns none).
 
     ego: (lane index, s [m], speed [m/s]); cars: (lane index, s, speed, destination node) of IDM
-    cars that follow highway-env's route to their destination at that speed.
+    cars that follow highway-env's route to their destination at that speed; a destination of
+    None makes the car a wreck (crashed: it stands, as highway-env's crashed cars do).
     """
     config = dict(env_config or {})
     if env_id == "intersection-v0":
@@ -387,7 +388,10 @@ def staged_route_scene(env_id: str, ego: tuple[tuple, float, float],
         lane = road.network.get_lane(lane_index)
         car = IDMVehicle(road, lane.position(s, 0.0), lane.heading_at(s), speed,
                          target_speed=speed)
-        car.plan_route_to(goal)
+        if goal is None:
+            car.crashed = True
+        else:
+            car.plan_route_to(goal)
         road.vehicles.append(car)
     return env, core.observation_type.observe()
 

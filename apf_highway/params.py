@@ -256,6 +256,11 @@ class ControllerParams(_Validated):
     route_horizon_s: float = _p(4.0, 0.0, 30.0, doc="route: path ahead checked for conflicts "
                                                     "and curves, this time x speed [s]")
     route_horizon_min_m: float = _p(25.0, 1.0, 300.0, doc="route: ... and at least this far [m]")
+    standing_mps: float = _p(
+        0.5, 0.0, 30.0, doc="route: a car slower than this is judged in the path's own frame "
+                            "(arc length along, offset across), where it stays: its field "
+                            "follows the path's curve (step.path_frame_eta); 0 = every car in "
+                            "the straight frame of each path sample [m/s]")
     conflict_lookahead_s: float = _p(
         3.0, 0.0, 10.0, doc="route: a car whose field covers a path sample asks nothing if it "
                             "will have passed it, clear of it, by the time the ego (going on as "

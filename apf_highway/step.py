@@ -1465,6 +1465,20 @@ def eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
 
 
 @_jit
+def path_frame_eta(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
+    """The field (`crossing_eta`) of a car that stands at (s_o, d_o) [m] in the path's own frame
+    (arc length along, offset across), heading `rel_heading` [rad] off the path, at the path
+    sample at arc length s_j [m], against the ego there at v_mps [m/s] along the path, its
+    minimum buffer grown with that speed. The straight frame of a sample on a curve is wrong
+    for such a car: the ego at that sample does not go on along its tangent, so a car beside
+    the curve ahead lies on the tangent's line; in the path's frame its offset is the clearance
+    the ego will have. Its velocity is taken as 0: a crashed car's decays to 1e-9 m/s, whose
+    direction would turn the field's axis, along which the footprints are taken off."""
+    geo = one_geometry(shape, 0.0, 0.0, v_mps, 0.0, fp)
+    return crossing_eta(s_j - s_o, -d_o, rel_heading, geo, min_buffer_s(v_mps, fp), fp)
+
+
+@_jit
 def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, cp):
     """What the cars ask of the ego's speed on its path, and their lateral force at the ego.
 
@@ -1522,6 +1536,9 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
         force_d += fp.k_rep * phi * grad_d
         o_speed = math.hypot(ovx, ovy)
         reach = field_reach(shape, o_speed + v_bound, min_buffer_s(v_bound, fp), fp)
+        # a car that stands is judged in the path's frame, where it stays (`path_frame_eta`)
+        standing = o_speed < cp.standing_mps
+        rel_heading = wrap_to_pi(o_heading - path[j_i, PATH_HEADING])
         for j in range(j_e + 1, j_end + 1):
             dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
             # hold short of the lane the conflict is on while the ego has not entered it
@@ -1531,21 +1548,31 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
             # entered (whether to enter it; once in, the ego clears it), and not for a leader
             then = cp.conflict_predict and t_at[j] > 0.0 and not leader and entry > 0
             far = reach + (o_speed * t_at[j] if then else 0.0)
-            if dx * dx + dy * dy > far * far:
+            if standing:
+                rs = path[j, PATH_S] - s_i
+                if rs * rs + d_i * d_i > far * far:
+                    continue  # beyond the farthest point any of its fields could reach
+                if path_frame_eta(s_i, d_i, rel_heading, path[j, PATH_S], v_s, shape,
+                                  fp) >= 1.0 and (not then or path_frame_eta(
+                        s_i, d_i, rel_heading, path[j, PATH_S], v_at[j], shape, fp) >= 1.0):
+                    continue  # not covered now, nor by the ego at its speed then
+                vs = 0.0
+            elif dx * dx + dy * dy > far * far:
                 continue  # beyond the farthest point any of its fields could reach
-            h = path[j, PATH_HEADING]
-            rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
-                                      path[j, PATH_COS], path[j, PATH_SIN])
-            geo = one_geometry(shape, vs, vd, v_s, 0.0, fp)
-            if not then and rs * rs + rd * rd > geometry_reach(geo, buffer_s, fp) ** 2:
-                continue  # beyond the farthest point of this field (as crossing_eta >= 1)
-            if crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp) >= 1.0:
-                if not then or eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_at[j],
-                                           v_at[j], shape, fp) >= 1.0:
-                    continue  # not covered now, nor where the car will be by then
-            elif t_at[j] > 0.0 and not leader and clear_by_then(
-                    ox, oy, ovx, ovy, o_heading, path, j, t_at[j], v_at[j], shape, fp):
-                continue
+            else:
+                h = path[j, PATH_HEADING]
+                rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
+                                          path[j, PATH_COS], path[j, PATH_SIN])
+                geo = one_geometry(shape, vs, vd, v_s, 0.0, fp)
+                if not then and rs * rs + rd * rd > geometry_reach(geo, buffer_s, fp) ** 2:
+                    continue  # beyond the farthest point of this field (as crossing_eta >= 1)
+                if crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp) >= 1.0:
+                    if not then or eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_at[j],
+                                               v_at[j], shape, fp) >= 1.0:
+                        continue  # not covered now, nor where the car will be by then
+                elif t_at[j] > 0.0 and not leader and clear_by_then(
+                        ox, oy, ovx, ovy, o_heading, path, j, t_at[j], v_at[j], shape, fp):
+                    continue
             ahead = path[j, PATH_S] - s_e
             stop = entry if entry > 0 else ahead
             closing = v_s - max(vs, 0.0)  # a car coming towards the point: stop short

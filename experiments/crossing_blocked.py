@@ -2,29 +2,78 @@
 nor crashed and reports, at its end, the ego's speed and whether a crashed car stands on the
 ego's path ahead (within `AHEAD_M` along it and a lane width across, where a crashed car, often
 turned, overlaps the ego's corridor): the route blocked by other cars' collision, which the ego,
-keeping its lane, waits behind.
+keeping its lane, waits behind. With --holders, also each car that alone holds the ego then
+(`step.conflicts` with that car only): how far ahead along the path and how far across it [m],
+its speed [m/s], and, for a car that stands, whether its field (`step.path_frame_eta`, the ego
+at 0 and 3 m/s) leaves the path ahead free with the ego moved across by up to `OFFSET_M` within
+its lane, away from the car (a pass beside it in the lane).
 
-    python experiments/crossing_blocked.py BENCH_DIR|EPISODES.csv [--controller NAME] [--env ENV]
+    python experiments/crossing_blocked.py BENCH_DIR|EPISODES.csv [--controller NAME]
+        [--env ENV] [--holders]
 """
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from apf_highway import step
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import load_rows
 from apf_highway.episode import EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
 
 AHEAD_M = 40.0
+OFFSET_M = 1.0
+"""The largest offset across the path tried for a pass beside a standing car [m] (a 4 m lane
+leaves a 2 m car 1 m either side)."""
 
 
-def blocked_at_end(spec: EpisodeSpec) -> tuple[bool, float]:
-    """(a crashed car on the path ahead at the episode's end, the ego's final speed [m/s])."""
-    end: dict = {}
+def holders(driver, obs: np.ndarray) -> list[str]:
+    """The cars that alone hold the ego on its path at observation `obs`, one line each."""
+    path = driver.route.table
+    fp, rp, cp = (getattr(driver.params, k).record.view(np.recarray)[0]
+                  for k in ("field", "road", "controller"))
+    shape, dt = int(driver.config["shape"][0]), float(driver.config["dt_s"][0])
+    j_e, s_e, _, h_e, v_s, v_d, j_end, _ = step.route_frame(obs, path, -1, fp, cp)
+    v_des = step.route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)
+    t_at, v_at = step.arrival_plan(path, j_e, j_end, s_e, v_s, v_des, dt, rp, cp)
+    lines = []
+    for i in range(1, obs.shape[0]):
+        if not step.is_present(obs, i):
+            continue
+        _, need, _, nearest = step.conflicts(obs[[0, i]].copy(), path, j_e, j_end, s_e, v_s, v_d,
+                                             h_e, t_at, v_at, shape, fp, cp)
+        if need >= 0.0:
+            continue
+        ox, oy = obs[i, 1] + obs[0, 1], obs[i, 2] + obs[0, 2]
+        speed = math.hypot(obs[i, 3] + obs[0, 3], obs[i, 4] + obs[0, 4])
+        j_i, s_i, d_i = step.path_coords(ox, oy, path, -1)
+        line = f"    holder: {s_i - s_e:.1f} m ahead, {d_i:+.2f} m across, {speed:.2f} m/s"
+        if speed < cp.standing_mps:
+            rel = step.wrap_to_pi(math.atan2(obs[i, 6], obs[i, 5]) - path[j_i, step.PATH_HEADING])
+            away = -math.copysign(OFFSET_M, d_i)
+            free = all(step.path_frame_eta(s_i, d_i - away, rel, path[j, step.PATH_S], v, shape,
+                                           fp) >= 1.0
+                       for j in range(j_e + 1, j_end + 1) for v in (0.0, 3.0))
+            line += f"; standing, path free {away:+.0f} m across: {free}"
+        lines.append(line)
+    return lines
+
+
+def blocked_at_end(spec: EpisodeSpec, with_holders: bool = False
+                   ) -> tuple[bool, float, list[str]]:
+    """(a crashed car on the path ahead at the episode's end, the ego's final speed [m/s], the
+    cars holding the ego then if `with_holders`)."""
+    end: dict = {"holders": []}
 
     def on_frame(env, driver) -> None:  # every frame; the last one is the episode's end
         core, route = env.unwrapped, driver.route
+        if with_holders:
+            obs = np.asarray(core.observation_type.observe(), dtype=np.float64)
+            end["holders"] = holders(driver, obs)
         s_ego, _ = route.coords(core.vehicle.position)
         end["speed"], end["blocked"] = float(core.vehicle.speed), False
         for car in core.road.vehicles:
@@ -33,7 +82,7 @@ def blocked_at_end(spec: EpisodeSpec) -> tuple[bool, float]:
                 end["blocked"] |= 0.0 < s - s_ego <= AHEAD_M and abs(d) <= route.table[0, 4]
 
     run_episode(spec, on_frame=on_frame)
-    return end["blocked"], end["speed"]
+    return end["blocked"], end["speed"], end["holders"]
 
 
 def main() -> int:
@@ -41,6 +90,8 @@ def main() -> int:
     parser.add_argument("bench", type=Path, help="a bench folder or its episodes.csv")
     parser.add_argument("--controller", default="focal-relative")
     parser.add_argument("--env", default="roundabout-v0")
+    parser.add_argument("--holders", action="store_true",
+                        help="also list the cars that hold the ego at the end")
     args = parser.parse_args()
     try:
         rows = load_rows(args.bench)
@@ -52,10 +103,12 @@ def main() -> int:
     n_blocked = 0
     for r in sorted(stuck, key=lambda r: int(r["seed"])):
         spec = spec_from_row(r)
-        blocked, speed = blocked_at_end(spec)
+        blocked, speed, held_by = blocked_at_end(spec, args.holders)
         n_blocked += blocked
         print(f"seed {r['seed']}: route progress {float(r['route_progress_m']):.1f} m, final "
               f"speed {max(speed, 0.0):.1f} m/s, crashed car on the path ahead: {blocked}")
+        for line in held_by:
+            print(line)
     print(f"{len(stuck)} episodes neither arrived nor crashed; in {n_blocked} a crashed car "
           f"stands on the path within {AHEAD_M:g} m ahead of the ego at the end")
     return 0

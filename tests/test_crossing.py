@@ -118,6 +118,35 @@ def test_ego_goes_on_behind_a_car_that_crosses_ahead_of_it():
     assert lowest_now < 3.0
 
 
+RING_EGO = (("ex", "ee", 1), 0.0, 8.0)  # on the ring's inner lane, its exit two quarters on
+
+
+@pytest.mark.parametrize("shape", ["centred-ellipse", "focal-obstacle", "focal-relative"])
+def test_a_wreck_in_the_rings_other_lane_is_passed_without_stopping(shape):
+    """A crashed car standing in the ring's outer lane (('ee', 'nx', 0) at 10 m) beside the
+    ego's path on the curved inner lane: judged in the path's frame (`controller.standing_mps`)
+    it is a lane away and the ego drives on past it; in the straight frame of each path sample
+    the wreck lies on the tangent's line ahead and the ego stops for it. (The circle's 12 m
+    radius covers the lane beside: it stops either way.)"""
+    wreck = [(("ee", "nx", 0), 10.0, 0.0, None)]
+    crashed, lowest, progress = drive("roundabout-v0", RING_EGO, wreck, shape, {"duration": 20})
+    assert not crashed and lowest > 6.0 and progress > 90.0
+    straight = Params().with_overrides({"controller.standing_mps": 0.0})
+    _, lowest_straight, _ = drive_staged("roundabout-v0", RING_EGO, wreck, shape,
+                                         {"duration": 20}, 10.0, straight)
+    assert lowest_straight < 1.0
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_a_wreck_on_the_path_stops_the_ego_short_of_it(shape):
+    """A crashed car standing on the ego's lane of the ring (('ee', 'nx', 1) at 10 m): the ego
+    stops before it and does not touch it."""
+    crashed, lowest, progress = drive("roundabout-v0", RING_EGO,
+                                      [(("ee", "nx", 1), 10.0, 0.0, None)], shape,
+                                      {"duration": 20})
+    assert not crashed and lowest < 0.5 and progress < 25.0
+
+
 def test_a_roundabout_episode_ends_before_its_exit_road_does():
     """Past the end of roundabout-v0's exit road (('nxs', 'nxr', 0), 127.5 m, which the network
     does not continue) a car is off the road: an ego 30 m before that end at 9 m/s, coasting,

@@ -347,3 +347,48 @@ def test_a_car_that_will_cross_is_no_conflict_inside_the_entered_lane():
     still is."""
     need, nearest = predicted_need(True, ego_x=22.0)
     assert need == 0.0 and nearest == math.inf
+
+
+@settings(max_examples=300, deadline=None)
+@given(shape=st.sampled_from(range(4)), x=st.floats(0.0, 60.0), y=st.floats(-8.0, 8.0),
+       heading=st.floats(-math.pi, math.pi), j=st.integers(0, 60), t_s=st.floats(0.0, 3.0),
+       v_ego=st.floats(0.0, 15.0))
+def test_a_standing_cars_path_frame_field_is_the_straight_one_on_a_straight_path(
+        shape, x, y, heading, j, t_s, v_ego):
+    """On a straight path the path's own frame is each sample's straight frame: a standing car's
+    field (`path_frame_eta`) is the one the route step evaluates for moving cars there
+    (`eta_by_then`, which for a car that does not move is its field where it is)."""
+    table = straight_path()
+    j_o, s_o, d_o = step.path_coords(x, y, table, -1)
+    rel = step.wrap_to_pi(heading - table[j_o, step.PATH_HEADING])
+    framed = step.path_frame_eta(s_o, d_o, rel, table[j, step.PATH_S], v_ego, shape, FP)
+    straight = step.eta_by_then(x, y, 0.0, 0.0, heading, table, j, t_s, v_ego, shape, FP)
+    assert framed == pytest.approx(straight, rel=1e-9, abs=1e-9)
+
+
+def arc_path(radius_m=25.0, step_m=1.0):
+    """A path table along a circle of radius_m [m] about (0, radius_m), turning left from the
+    origin (heading +x), a quarter turn and more."""
+    s = np.arange(int(2.0 * radius_m / step_m) + 1) * step_m
+    h = s / radius_m
+    return route.path_table(radius_m * np.sin(h), radius_m * (1.0 - np.cos(h)), h, s, 4.0,
+                            np.inf, 1.0 / radius_m, 0.0)
+
+
+def test_a_standing_car_beside_a_curve_ahead_covers_only_the_straight_frames_path():
+    """A car standing 5 m outside a 25 m curve, a quarter turn on (a lane beside the ego's):
+    seen from the path's first samples, along whose tangent the focal-relative field of an ego
+    at 8 m/s stretches (the relative velocity is the ego's, reversed), it lies a few metres off
+    that straight line, inside the field; in the path's own frame it is 5 m beside the path,
+    where the field of an ego passing it does not reach."""
+    table, radius, shape = arc_path(), 25.0, SHAPE_CODES["focal-relative"]
+    h = math.pi / 2
+    x, y = (radius + 5.0) * math.sin(h), radius - (radius + 5.0) * math.cos(h)
+    j_o, s_o, d_o = step.path_coords(x, y, table, -1)
+    assert d_o == pytest.approx(-5.0, abs=0.05)
+    rel = step.wrap_to_pi(h - table[j_o, step.PATH_HEADING])
+    straight = [step.eta_by_then(x, y, 0.0, 0.0, h, table, j, 0.0, 8.0, shape, FP)
+                for j in range(1, 20)]
+    framed = [step.path_frame_eta(s_o, d_o, rel, table[j, step.PATH_S], 8.0, shape, FP)
+              for j in range(1, 40)]
+    assert min(straight) < 1.0 and min(framed) >= 1.0
