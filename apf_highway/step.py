@@ -1472,8 +1472,9 @@ def path_frame_eta(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
     minimum buffer grown with that speed. The straight frame of a sample on a curve is wrong
     for such a car: the ego at that sample does not go on along its tangent, so a car beside
     the curve ahead lies on the tangent's line; in the path's frame its offset is the clearance
-    the ego will have. Its velocity is taken as 0: a crashed car's decays to 1e-9 m/s, whose
-    direction would turn the field's axis, along which the footprints are taken off."""
+    the ego will have. Its velocity is taken as 0: a crashed car's decays towards 0 without
+    reaching it, and its direction would turn the field's axis, along which the footprints are
+    taken off."""
     geo = one_geometry(shape, 0.0, 0.0, v_mps, 0.0, fp)
     return crossing_eta(s_j - s_o, -d_o, rel_heading, geo, min_buffer_s(v_mps, fp), fp)
 
