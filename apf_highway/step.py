@@ -1539,7 +1539,7 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
         reach = field_reach(shape, o_speed + v_bound, min_buffer_s(v_bound, fp), fp)
         # a car that stands is judged in the path's frame, where it stays (`path_frame_eta`)
         standing = o_speed < cp.standing_mps
-        rel_heading = wrap_to_pi(o_heading - path[j_i, PATH_HEADING])
+        rel_heading = wrap_to_pi(o_heading - path[j_i, PATH_HEADING]) if standing else 0.0
         for j in range(j_e + 1, j_end + 1):
             dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
             # hold short of the lane the conflict is on while the ego has not entered it

@@ -67,13 +67,11 @@ def blocked_at_end(spec: EpisodeSpec, with_holders: bool = False
                    ) -> tuple[bool, float, list[str]]:
     """(a crashed car on the path ahead at the episode's end, the ego's final speed [m/s], the
     cars holding the ego then if `with_holders`)."""
-    end: dict = {"holders": []}
+    end: dict = {}
 
     def on_frame(env, driver) -> None:  # every frame; the last one is the episode's end
         core, route = env.unwrapped, driver.route
-        if with_holders:
-            obs = np.asarray(core.observation_type.observe(), dtype=np.float64)
-            end["holders"] = holders(driver, obs)
+        end["driver"], end["obs"] = driver, core.observation_type.observe()
         s_ego, _ = route.coords(core.vehicle.position)
         end["speed"], end["blocked"] = float(core.vehicle.speed), False
         for car in core.road.vehicles:
@@ -82,7 +80,9 @@ def blocked_at_end(spec: EpisodeSpec, with_holders: bool = False
                 end["blocked"] |= 0.0 < s - s_ego <= AHEAD_M and abs(d) <= route.table[0, 4]
 
     run_episode(spec, on_frame=on_frame)
-    return end["blocked"], end["speed"], end["holders"]
+    held_by = holders(end["driver"], np.asarray(end["obs"], dtype=np.float64)) if (
+        with_holders) else []
+    return end["blocked"], end["speed"], held_by
 
 
 def main() -> int:
