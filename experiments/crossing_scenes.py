@@ -1,7 +1,7 @@
 """Where the shapes differ on crossing traffic: the staged scenes of tests/test_crossing.py (and
-a few more timings of the same cars), driven by every shape; prints one Markdown row per scene
-with each shape's outcome: `hit` (a collision), `yield` (slowed below 4 m/s) or `go`, and the
-lowest speed [m/s].
+a few more timings of the same cars; a wreck is a crashed car, standing), driven by every
+shape; prints one Markdown row per scene with each shape's outcome: `hit` (a collision),
+`yield` (slowed below 4 m/s) or `go`, and the lowest speed [m/s].
 
     python experiments/crossing_scenes.py
 """
@@ -12,6 +12,7 @@ from apf_highway.episode import drive_staged
 from apf_highway.fields import SHAPES
 
 ROUNDABOUT_EGO = (("ser", "ses", 0), 125.0, 8.0)
+RING_EGO = (("ex", "ee", 1), 0.0, 8.0)  # on the ring's inner lane, its exit two quarters on
 JUNCTION_EGO = (("o0", "ir0", 0), 80.0, 8.0)
 START_EGO = (("o0", "ir0", 0), 62.0, 10.0)  # about intersection-v0's own start
 SCENES = [  # (name, env, ego, cars, env config, seconds)
@@ -19,6 +20,9 @@ SCENES = [  # (name, env, ego, cars, env config, seconds)
     *[(f"roundabout, ring car from ('we','sx',1) s={s:g} m at {v:g} m/s", "roundabout-v0",
        ROUNDABOUT_EGO, [(("we", "sx", 1), s, v, "exr")], {}, 8.0)
       for s, v in ((0.0, 12.0), (5.0, 14.0), (10.0, 10.0), (15.0, 12.0))],
+    *[(f"roundabout, on the ring, a wreck in the {where} 10 m into ('ee','nx',{lane})",
+       "roundabout-v0", RING_EGO, [(("ee", "nx", lane), 10.0, 0.0, None)], {}, 10.0)
+      for where, lane in (("other lane", 0), ("ego's lane", 1))],
     *[(f"junction, {turn}, clear", "intersection-v0", JUNCTION_EGO, [], {"destination": d}, 10.0)
       for turn, d in (("left turn", "o1"), ("straight", "o2"))],
     *[(f"junction, {turn}, car from the right s={s:g} m at 10 m/s", "intersection-v0",
