@@ -473,13 +473,19 @@ def worst_case_need(v_mps, v_leader_mps, room_m, leader_brake_mps2):
 
 # --- lane selection (the policy in words: `lane_selection`) -----------------------------------
 @_jit
+def in_lane(d_m, lane_d_m, lane_width, fp):
+    """Whether a car whose centre is d_m [m] across overlaps the lane centred at lane_d_m [m],
+    `lane_width` [m] wide (centres within half a lane and a car's width)."""
+    return abs(d_m - lane_d_m) < (lane_width + fp.width_m) / 2
+
+
+@_jit
 def neighbours(s_ego, lane_d, obs_sd, obs_v, lane_width, fp, oncoming_mps=np.inf):
     """Leader and follower in each lane centred at lane_d (k,) [m], lanes `lane_width` [m] wide:
     a car counts for every lane its footprint overlaps (so a car straddling two lanes blocks
     both); gaps are bumper gaps (centre distance less the car length). A car driving against
     the lanes faster than `oncoming_mps` [m/s] (v_s < -oncoming_mps) is no leader or follower: it
     counts as the lane's oncoming car when it is the nearest one ahead."""
-    half_overlap = (lane_width + fp.width_m) / 2
     k = lane_d.shape[0]
     gap_front, v_front = np.full(k, np.inf), np.full(k, np.inf)
     gap_rear, v_rear = np.full(k, np.inf), np.zeros(k)
@@ -487,7 +493,7 @@ def neighbours(s_ego, lane_d, obs_sd, obs_v, lane_width, fp, oncoming_mps=np.inf
     for j in range(k):
         best_front = best_rear = best_oncoming = np.inf
         for i in range(obs_sd.shape[0]):
-            if abs(obs_sd[i, 1] - lane_d[j]) >= half_overlap:
+            if not in_lane(obs_sd[i, 1], lane_d[j], lane_width, fp):
                 continue
             ds = obs_sd[i, 0] - s_ego
             if obs_v[i, 0] < -oncoming_mps:
@@ -910,11 +916,11 @@ def cheapest_gap_speed(s_ego, v_ego, v_max, lane_d, k, obs_sd, obs_v, lane_width
     plus the time, at the gap's speed, of the distance between where it puts the ego and
     s_next [m], where the plan leaves lane k (none when s_next is NaN: lane k is the goal). Of
     equal costs, the speed nearest v_ego."""
-    half_overlap = (lane_width + fp.width_m) / 2
     n = 0
     idx = np.empty(obs_sd.shape[0], dtype=np.int64)
     for i in range(obs_sd.shape[0]):
-        if abs(obs_sd[i, 1] - lane_d[k]) < half_overlap and obs_v[i, 0] >= -cp.oncoming_speed_mps:
+        if in_lane(obs_sd[i, 1], lane_d[k], lane_width, fp) and (
+                obs_v[i, 0] >= -cp.oncoming_speed_mps):
             idx[n] = i
             n += 1
     order = idx[:n][np.argsort(obs_sd[idx[:n], 0])]
@@ -1541,7 +1547,6 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
         standing = o_speed < cp.standing_mps
         rel_heading = wrap_to_pi(o_heading - path[j_i, PATH_HEADING]) if standing else 0.0
         for j in range(j_e + 1, j_end + 1):
-            dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
             # hold short of the lane the conflict is on while the ego has not entered it
             # (a junction's or a ring's lane), else of the point itself
             entry = path[j, PATH_LANE_START] - s_e - front_m
@@ -1558,9 +1563,10 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
                         s_i, d_i, rel_heading, path[j, PATH_S], v_at[j], shape, fp) >= 1.0):
                     continue  # not covered now, nor by the ego at its speed then
                 vs = 0.0
-            elif dx * dx + dy * dy > far * far:
-                continue  # beyond the farthest point any of its fields could reach
             else:
+                dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
+                if dx * dx + dy * dy > far * far:
+                    continue  # beyond the farthest point any of its fields could reach
                 h = path[j, PATH_HEADING]
                 rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
                                           path[j, PATH_COS], path[j, PATH_SIN])
@@ -1627,6 +1633,18 @@ def route_frame(obs, path, hint, fp, cp):
 
 
 @_jit
+def route_plan(obs, path, hint, dt, fp, rp, cp):
+    """The ego's place on a path table and its plan ahead: `route_frame`'s j_e, s_e, d_e, h_e,
+    v_s, v_d, j_end, then the desired speed v_des [m/s] (`route_speed`) and the times and
+    speeds t_at, v_at at which it would reach the samples ahead (`arrival_plan`, policy period
+    dt [s])."""
+    j_e, s_e, d_e, h_e, v_s, v_d, j_end, _ = route_frame(obs, path, hint, fp, cp)
+    v_des = route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)
+    t_at, v_at = arrival_plan(path, j_e, j_end, s_e, v_s, v_des, dt, rp, cp)
+    return j_e, s_e, d_e, h_e, v_s, v_d, j_end, v_des, t_at, v_at
+
+
+@_jit
 def route_step(obs, path, config, state, field, road, controller):
     """The whole policy step on a route's path table (`route.Route.table`): the ego's place on
     the path, the cars' conflicts on it (`conflicts`), the desired speed (`route_speed`), the
@@ -1639,9 +1657,8 @@ def route_step(obs, path, config, state, field, road, controller):
     cf, st = config[0], state[0]
     heading = math.atan2(obs[0, 6], obs[0, 5])
     speed = math.sqrt(obs[0, 3] * obs[0, 3] + obs[0, 4] * obs[0, 4])
-    j_e, s_e, d_e, h_e, v_s, v_d, j_end, _ = route_frame(obs, path, st.path_index, fp, cp)
-    v_des = route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)
-    t_at, v_at = arrival_plan(path, j_e, j_end, s_e, v_s, v_des, cf.dt_s, rp, cp)
+    j_e, s_e, d_e, h_e, v_s, v_d, j_end, v_des, t_at, v_at = route_plan(
+        obs, path, st.path_index, cf.dt_s, fp, rp, cp)
     push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at,
                                              v_at, cf.shape, fp, cp)
     need = min(need, road_end_need(path, j_e, j_end, s_e, v_s, fp, cp))

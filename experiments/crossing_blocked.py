@@ -37,9 +37,8 @@ def holders(driver, obs: np.ndarray) -> list[str]:
     fp, rp, cp = (getattr(driver.params, k).record.view(np.recarray)[0]
                   for k in ("field", "road", "controller"))
     shape, dt = int(driver.config["shape"][0]), float(driver.config["dt_s"][0])
-    j_e, s_e, _, h_e, v_s, v_d, j_end, _ = step.route_frame(obs, path, -1, fp, cp)
-    v_des = step.route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)
-    t_at, v_at = step.arrival_plan(path, j_e, j_end, s_e, v_s, v_des, dt, rp, cp)
+    j_e, s_e, _, h_e, v_s, v_d, j_end, _, t_at, v_at = step.route_plan(obs, path, -1, dt, fp, rp,
+                                                                    cp)
     lines = []
     for i in range(1, obs.shape[0]):
         if not step.is_present(obs, i):
