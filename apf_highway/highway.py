@@ -365,14 +365,15 @@ def staged_scene(env_id: str, ego: tuple[int, float, float],
 
 
 def staged_route_scene(env_id: str, ego: tuple[tuple, float, float],
-                       cars: list[tuple[tuple, float, float, str]], env_config: dict | None = None,
+                       cars: list[tuple], env_config: dict | None = None,
                        render: bool = False):
     """A hand-built scene on an env with a destination (roundabout-v0, intersection-v0):
     (env, first observation). The env's own cars are removed (intersection-v0 spawns none).
 
     ego: (lane index, s [m], speed [m/s]); cars: (lane index, s, speed, destination node) of IDM
     cars that follow highway-env's route to their destination at that speed; a destination of
-    None makes the car a wreck (crashed: it stands, as highway-env's crashed cars do).
+    None makes the car a wreck (crashed: it stands, as highway-env's crashed cars do), and a
+    fifth item, if any, puts the car that far across its lane's centre [m].
     """
     config = dict(env_config or {})
     if env_id == "intersection-v0":
@@ -384,10 +385,10 @@ def staged_route_scene(env_id: str, ego: tuple[tuple, float, float],
     road.vehicles = [core.vehicle]
     lane_index, s, speed = ego
     _place(core.vehicle, road.network.get_lane(lane_index), s, speed)
-    for lane_index, s, speed, goal in cars:
+    for lane_index, s, speed, goal, *across in cars:
         lane = road.network.get_lane(lane_index)
-        car = IDMVehicle(road, lane.position(s, 0.0), lane.heading_at(s), speed,
-                         target_speed=speed)
+        car = IDMVehicle(road, lane.position(s, across[0] if across else 0.0),
+                         lane.heading_at(s), speed, target_speed=speed)
         if goal is None:
             car.crashed = True
         else:

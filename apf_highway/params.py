@@ -261,6 +261,15 @@ class ControllerParams(_Validated):
                             "(arc length along, offset across), where it stays: its field "
                             "follows the path's curve (step.path_frame_eta); 0 = every car in "
                             "the straight frame of each path sample [m/s]")
+    pass_speed_mps: float = _p(
+        2.5, 0.0, 10.0, doc="route: a standing car whose field covers the path but whose "
+                            "footprint leaves pass_clearance_m beside the ego (moved across "
+                            "within its lane, step.pass_offset) is passed at up to this speed "
+                            "instead of waited behind: a wreck never moves on; 0 = off, the "
+                            "ego waits [m/s]")
+    pass_clearance_m: float = _p(
+        0.3, 0.0, 5.0, doc="route: the gap across between the two footprints a pass beside a "
+                           "standing car keeps at least [m]")
     conflict_lookahead_s: float = _p(
         3.0, 0.0, 10.0, doc="route: a car whose field covers a path sample asks nothing if it "
                             "will have passed it, clear of it, by the time the ego (going on as "

@@ -53,6 +53,11 @@ MIN_ROOM_M = 0.1
 LEADER_MOVING_ON_MPS = 1.0
 """On a route, a leader moving on along the path faster than this is followed through a hold
 line, not held short of [m/s]."""
+PASS_OFFSET_STEP_M = 0.1
+"""The offsets across the path tried for a pass beside standing cars are this far apart [m]."""
+PASS_TRACKING_M = 0.2
+"""A pass offset is chosen for this much more gap than `pass_clearance_m` where the lane has the
+room: the ego approaches its offset first-order and lags it on a curve [m]."""
 ROLLBACK_RANGE_M = 8.0
 """A car ahead rolling back at the ego is backed off from when its bumper gap is under this
 (`reverse_floor`; highway-env's jams stop cars 2-5 m apart) [m]."""
@@ -1486,7 +1491,69 @@ def path_frame_eta(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
 
 
 @_jit
-def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, cp):
+def speed_bound(v_s, v_at, j_e, j_end):
+    """The ego's fastest on the path ahead (samples j_e+1 .. j_end), now (v_s) or as planned
+    (v_at) [m/s]: `eta_by_then` judges a field against the ego at its planned speed, and the
+    buffer grows with it."""
+    v_bound = abs(v_s)
+    for j in range(j_e + 1, j_end + 1):
+        v_bound = max(v_bound, v_at[j])
+    return v_bound
+
+
+@_jit
+def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp):
+    """The offset across the path [m] at which the ego passes the cars that stand beside its
+    path ahead (slower than `standing_mps`, from a footprint behind the ego's centre to as far
+    beyond the last sample j_end as their field, `field_reach` at the ego's `speed_bound`,
+    reaches back onto it): the smallest, in steps of `PASS_OFFSET_STEP_M`, that keeps
+    the ego's side `edge_margin_m` inside its lane (where the edge barrier starts; where a
+    route's lanes join, the path's samples lie up to a metre off either lane) and leaves each
+    of them `pass_clearance_m` of gap across (footprints as `footprint_extents` in the path's
+    frame), `PASS_TRACKING_M` more where one does. 0 when 0 does, when no offset does (the ego
+    then waits, as for a car on its path), and with `pass_speed_mps` 0."""
+    if cp.pass_speed_mps <= 0.0:
+        return 0.0
+    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
+    v_bound = speed_bound(v_s, v_at, j_e, j_end)
+    s_lo = s_e
+    s_hi = path[j_end, PATH_S] + field_reach(shape, v_bound, min_buffer_s(v_bound, fp), fp)
+    cars = np.empty((obs.shape[0], 2))  # offset across, footprints' extent across [m]
+    n = 0
+    for i in range(1, obs.shape[0]):
+        if not is_present(obs, i) or math.hypot(obs[i, 3] + evx,
+                                                obs[i, 4] + evy) >= cp.standing_mps:
+            continue
+        j_i, s_i, d_i = path_coords(obs[i, 1] + ex, obs[i, 2] + ey, path, -1)
+        rel = wrap_to_pi(math.atan2(obs[i, 6], obs[i, 5]) - path[j_i, PATH_HEADING])
+        extent_s, extent_d = footprint_extents(rel, fp)
+        if s_i + extent_s >= s_lo and s_i - extent_s <= s_hi:
+            cars[n, 0], cars[n, 1] = d_i, extent_d
+            n += 1
+    room = (path[j_e, PATH_WIDTH] - fp.width_m) / 2 - rp.edge_margin_m
+    steps = int(max(room, 0.0) / PASS_OFFSET_STEP_M + 1e-9)
+    for gap in (cp.pass_clearance_m + PASS_TRACKING_M, cp.pass_clearance_m):
+        for k in range(2 * steps + 1):  # 0, +step, -step, +2 step, ...
+            d = PASS_OFFSET_STEP_M * ((k + 1) // 2) * (1.0 if k % 2 else -1.0)
+            clear = True
+            for c in range(n):
+                clear = clear and abs(cars[c, 0] - d) - cars[c, 1] >= gap
+            if clear:
+                return d
+    return 0.0
+
+
+@_jit
+def pass_profile(d_e, d_off, ahead_m, rp, cp):
+    """Where across the path [m] the ego will be `ahead_m` [m] further along on its way from d_e
+    to the pass offset d_off at the pass speed: the lane attraction's first-order approach
+    (gain road.k_lane [1/s]) over the time it takes there at `pass_speed_mps`."""
+    return d_off + (d_e - d_off) * math.exp(-rp.k_lane * max(ahead_m, 0.0) / cp.pass_speed_mps)
+
+
+@_jit
+def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, rp, cp,
+              d_e=0.0, d_off=0.0):
     """What the cars ask of the ego's speed on its path, and their lateral force at the ego.
 
     Each car's field (`crossing_eta`) is evaluated at the ego and on the path ahead (samples
@@ -1507,19 +1574,26 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
     closing speed: the ego's along the path less the car's along the path there, when it moves
     away along it; a car crossing or coming towards the point asks the ego to stop short of it,
     since braking cannot undo the car's own approach). Cars behind
-    the ego on its own path (followers) are left out. Returns (push, need [m/s^2, <= 0],
+    the ego on its own path (followers) are left out. The ego drives at offset d_off [m] across
+    the path (`pass_offset`; now at d_e): each sample is judged with the ego that far across. A
+    standing car whose field covers a sample but whose footprint leaves `pass_clearance_m`
+    beside the ego where the ego comes beside it (on its way from d_e, `pass_profile`; within a
+    car's length of it, the ego's footprint turned as it is now) is passed: it asks the ego
+    down to `pass_speed_mps` by that sample, caps its speed there, and asks no stop. With the
+    pass on, a standing car's lateral force is left out (`pass_offset` keeps the ego clear of
+    it: the field's tilt with the ego's heading pushed it towards the car). Returns (push, need
+    [m/s^2, <= 0],
     force_d, how far along the path the ego's centre may go before the nearest conflict [m],
-    inf for none)."""
+    inf for none, the speed cap [m/s], inf for none)."""
     ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
     push = need = force_d = 0.0
-    nearest = np.inf
+    nearest = v_cap = np.inf
     front_m = fp.length_m / 2  # the ego's front bumper ahead of its centre
     buffer_s = min_buffer_s(v_s, fp)
-    # the ego's fastest on the path ahead, now or as planned (`eta_by_then` judges the field
-    # against the ego at its planned speed, and the buffer grows with it)
-    v_bound = abs(v_s)
-    for j in range(j_e + 1, j_end + 1):
-        v_bound = max(v_bound, v_at[j])
+    v_bound = speed_bound(v_s, v_at, j_e, j_end)
+    # how much further across the ego's footprint reaches, turned off the path, than aligned
+    turn = wrap_to_pi(math.atan2(obs[0, 6], obs[0, 5]) - h_e)
+    turned_d = (fp.length_m * abs(math.sin(turn)) + fp.width_m * (abs(math.cos(turn)) - 1.0)) / 2
     for i in range(1, obs.shape[0]):
         if not is_present(obs, i):
             continue
@@ -1540,12 +1614,17 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
         extent_s, extent_d = footprint_extents(o_heading - h_e, fp)
         _, _, grad_d = gap_eta(rs, rd, extent_s, extent_d, geo, buffer_s, fp)
         phi = repulsion_intensity(crossing_eta(rs, rd, o_heading - h_e, geo, buffer_s, fp))
-        force_d += fp.k_rep * phi * grad_d
         o_speed = math.hypot(ovx, ovy)
-        reach = field_reach(shape, o_speed + v_bound, min_buffer_s(v_bound, fp), fp)
-        # a car that stands is judged in the path's frame, where it stays (`path_frame_eta`)
+        # a car that stands is judged in the path's frame, where it stays (`path_frame_eta`);
+        # with the pass on, it moves the ego across through the pass offset alone
         standing = o_speed < cp.standing_mps
+        if not (standing and cp.pass_speed_mps > 0.0):
+            force_d += fp.k_rep * phi * grad_d
+        reach = field_reach(shape, o_speed + v_bound, min_buffer_s(v_bound, fp), fp)
         rel_heading = wrap_to_pi(o_heading - path[j_i, PATH_HEADING]) if standing else 0.0
+        # where the ego's centre comes beside it, and the gap across the ego keeps there
+        beside_s, beside_d = footprint_extents(rel_heading, fp) if standing else (0.0, 0.0)
+        beside_s = s_i - beside_s - s_e
         for j in range(j_e + 1, j_end + 1):
             # hold short of the lane the conflict is on while the ego has not entered it
             # (a junction's or a ring's lane), else of the point itself
@@ -1554,33 +1633,47 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
             # entered (whether to enter it; once in, the ego clears it), and not for a leader
             then = cp.conflict_predict and t_at[j] > 0.0 and not leader and entry > 0
             far = reach + (o_speed * t_at[j] if then else 0.0)
+            ahead = path[j, PATH_S] - s_e
             if standing:
-                rs = path[j, PATH_S] - s_i
-                if rs * rs + d_i * d_i > far * far:
+                rs, rd = path[j, PATH_S] - s_i, d_i - d_off
+                if rs * rs + rd * rd > far * far:
                     continue  # beyond the farthest point any of its fields could reach
-                if path_frame_eta(s_i, d_i, rel_heading, path[j, PATH_S], v_s, shape,
+                if path_frame_eta(s_i, rd, rel_heading, path[j, PATH_S], v_s, shape,
                                   fp) >= 1.0 and (not then or path_frame_eta(
-                        s_i, d_i, rel_heading, path[j, PATH_S], v_at[j], shape, fp) >= 1.0):
+                        s_i, rd, rel_heading, path[j, PATH_S], v_at[j], shape, fp) >= 1.0):
                     continue  # not covered now, nor by the ego at its speed then
+                if cp.pass_speed_mps > 0.0 and abs(d_i - pass_profile(
+                        d_e, d_off, beside_s, rp, cp)) - beside_d - (
+                        turned_d if beside_s < fp.length_m else 0.0) >= cp.pass_clearance_m:
+                    # passed beside, slowly: braked to the pass speed by the field's edge,
+                    # held to it inside
+                    room = ahead - cp.brake_gap_min_m
+                    if room <= MIN_ROOM_M:
+                        v_cap = min(v_cap, cp.pass_speed_mps)
+                    elif v_s > cp.pass_speed_mps:
+                        need = min(need, -braking_need(v_s - cp.pass_speed_mps, room))
+                    break
                 vs = 0.0
             else:
-                dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
+                # the car moved across by -d_off at this sample: the ego judged d_off across
+                qx = ox + d_off * path[j, PATH_SIN]
+                qy = oy - d_off * path[j, PATH_COS]
+                dx, dy = path[j, PATH_X] - qx, path[j, PATH_Y] - qy
                 if dx * dx + dy * dy > far * far:
                     continue  # beyond the farthest point any of its fields could reach
                 h = path[j, PATH_HEADING]
-                rs, rd, vs, vd = in_frame(ox, oy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
+                rs, rd, vs, vd = in_frame(qx, qy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
                                           path[j, PATH_COS], path[j, PATH_SIN])
                 geo = one_geometry(shape, vs, vd, v_s, 0.0, fp)
                 if not then and rs * rs + rd * rd > geometry_reach(geo, buffer_s, fp) ** 2:
                     continue  # beyond the farthest point of this field (as crossing_eta >= 1)
                 if crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp) >= 1.0:
-                    if not then or eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_at[j],
+                    if not then or eta_by_then(qx, qy, ovx, ovy, o_heading, path, j, t_at[j],
                                                v_at[j], shape, fp) >= 1.0:
                         continue  # not covered now, nor where the car will be by then
                 elif t_at[j] > 0.0 and not leader and clear_by_then(
-                        ox, oy, ovx, ovy, o_heading, path, j, t_at[j], v_at[j], shape, fp):
+                        qx, qy, ovx, ovy, o_heading, path, j, t_at[j], v_at[j], shape, fp):
                     continue
-            ahead = path[j, PATH_S] - s_e
             stop = entry if entry > 0 else ahead
             closing = v_s - max(vs, 0.0)  # a car coming towards the point: stop short
             nearest = min(nearest, stop)
@@ -1595,7 +1688,7 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
             elif closing > 0:
                 need = min(need, -braking_need(closing, room))
             break
-    return push, need, force_d, nearest
+    return push, need, force_d, nearest, v_cap
 
 
 @_jit
@@ -1648,7 +1741,8 @@ def route_plan(obs, path, hint, dt, fp, rp, cp):
 def route_step(obs, path, config, state, field, road, controller):
     """The whole policy step on a route's path table (`route.Route.table`): the ego's place on
     the path, the cars' conflicts on it (`conflicts`), the desired speed (`route_speed`), the
-    commands. The ego keeps the route's lane (no lane changes). Returns a `StepResult`'s fields
+    commands. The ego keeps the route's lane (no lane changes); it moves across within it to
+    pass cars that stand beside its path (`pass_offset`). Returns a `StepResult`'s fields
     as a plain tuple (`entry_result`; lane 0, `BAD_EGO_ROW` when the ego row of `obs` is absent
     or not finite, the state then untouched)."""
     if not (obs[0, 0] > PRESENCE_MIN and np.isfinite(obs[0]).all()):
@@ -1659,17 +1753,20 @@ def route_step(obs, path, config, state, field, road, controller):
     speed = math.sqrt(obs[0, 3] * obs[0, 3] + obs[0, 4] * obs[0, 4])
     j_e, s_e, d_e, h_e, v_s, v_d, j_end, v_des, t_at, v_at = route_plan(
         obs, path, st.path_index, cf.dt_s, fp, rp, cp)
-    push, need, force_d, nearest = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at,
-                                             v_at, cf.shape, fp, cp)
+    d_off = pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, cf.shape, fp, rp, cp)
+    push, need, force_d, nearest, v_cap = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
+                                                    t_at, v_at, cf.shape, fp, rp, cp, d_e, d_off)
     need = min(need, road_end_need(path, j_e, j_end, s_e, v_s, fp, cp))
     # b_max at most: no emergency braking on a route yet (it made the circle leave the
     # roundabout's ring in 4 more of 100 episodes, for no fewer collisions: docs/results.md)
-    accel = longitudinal(v_s, v_des, push, max(need, -cp.b_max_mps2), 0.0, st.accel_mps2,
-                         cf.dt_s, rp, cp, ramp=cp.route_brake_ramp)
+    accel = longitudinal(v_s, min(v_des, v_cap), push, max(need, -cp.b_max_mps2), 0.0,
+                         st.accel_mps2, cf.dt_s, rp, cp, ramp=cp.route_brake_ramp)
     st.accel_mps2 = accel
-    half_width = path[j_e, PATH_WIDTH] / 2
+    # passing, the edge barrier starts PASS_TRACKING_M beyond the offset's reach: its gain,
+    # meant for speed, swings the heading at the pass speed, and the tail with it
+    edge = path[j_e, PATH_WIDTH] / 2 + (PASS_TRACKING_M if d_off != 0.0 else 0.0)
     s_ahead = s_e + max(speed, MIN_STEER_SPEED_MPS) * cp.tau_pursuit_s
-    steer = steering_command(d_e, 0.0, force_d, -half_width, half_width, speed, heading,
+    steer = steering_command(d_e, d_off, force_d, -edge, edge, speed, heading,
                              path_heading_at(path, j_e, s_ahead), st.steering_rad, cf.dt_s,
                              cf.vehicle_length_m, fp, rp, cp)
     st.steering_rad = steer

@@ -4,9 +4,8 @@ ego's path ahead (within `AHEAD_M` along it and a lane width across, where a cra
 turned, overlaps the ego's corridor): the route blocked by other cars' collision, which the ego,
 keeping its lane, waits behind. With --holders, also each car that alone holds the ego then
 (`step.conflicts` with that car only): how far ahead along the path and how far across it [m],
-its speed [m/s], and, for a car that stands, whether its field (`step.path_frame_eta`, the ego
-at 0 and 3 m/s) leaves the path ahead free with the ego moved across by up to `OFFSET_M` within
-its lane, away from the car (a pass beside it in the lane).
+its speed [m/s], and, for a car that stands, the gap across between its footprint and the
+ego's at the pass offset (`step.pass_offset`; a pass beside it needs `pass_clearance_m`).
 
     python experiments/crossing_blocked.py BENCH_DIR|EPISODES.csv [--controller NAME]
         [--env ENV] [--holders]
@@ -26,9 +25,6 @@ from apf_highway.episode import EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
 
 AHEAD_M = 40.0
-OFFSET_M = 1.0
-"""The largest offset across the path tried for a pass beside a standing car [m] (a 4 m lane
-leaves a 2 m car 1 m either side)."""
 
 
 def holders(driver, obs: np.ndarray) -> list[str]:
@@ -37,14 +33,16 @@ def holders(driver, obs: np.ndarray) -> list[str]:
     fp, rp, cp = (getattr(driver.params, k).record.view(np.recarray)[0]
                   for k in ("field", "road", "controller"))
     shape, dt = int(driver.config["shape"][0]), float(driver.config["dt_s"][0])
-    j_e, s_e, _, h_e, v_s, v_d, j_end, _, t_at, v_at = step.route_plan(obs, path, -1, dt, fp, rp,
-                                                                    cp)
+    j_e, s_e, d_e, h_e, v_s, v_d, j_end, _, t_at, v_at = step.route_plan(obs, path, -1, dt, fp,
+                                                                      rp, cp)
+    d_off = step.pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp)
     lines = []
     for i in range(1, obs.shape[0]):
         if not step.is_present(obs, i):
             continue
-        _, need, _, nearest = step.conflicts(obs[[0, i]].copy(), path, j_e, j_end, s_e, v_s, v_d,
-                                             h_e, t_at, v_at, shape, fp, cp)
+        _, need, _, nearest, _ = step.conflicts(obs[[0, i]].copy(), path, j_e, j_end, s_e, v_s,
+                                                v_d, h_e, t_at, v_at, shape, fp, rp, cp, d_e,
+                                                d_off)
         if need >= 0.0:
             continue
         ox, oy = obs[i, 1] + obs[0, 1], obs[i, 2] + obs[0, 2]
@@ -53,11 +51,8 @@ def holders(driver, obs: np.ndarray) -> list[str]:
         line = f"    holder: {s_i - s_e:.1f} m ahead, {d_i:+.2f} m across, {speed:.2f} m/s"
         if speed < cp.standing_mps:
             rel = step.wrap_to_pi(math.atan2(obs[i, 6], obs[i, 5]) - path[j_i, step.PATH_HEADING])
-            away = -math.copysign(OFFSET_M, d_i)
-            free = all(step.path_frame_eta(s_i, d_i - away, rel, path[j, step.PATH_S], v, shape,
-                                           fp) >= 1.0
-                       for j in range(j_e + 1, j_end + 1) for v in (0.0, 3.0))
-            line += f"; standing, path free {away:+.0f} m across: {free}"
+            gap = abs(d_i - d_off) - step.footprint_extents(rel, fp)[1]
+            line += f"; standing, gap across {gap:+.2f} m at the pass offset {d_off:+.1f} m"
         lines.append(line)
     return lines
 

@@ -13,6 +13,7 @@ from apf_highway.fields import SHAPES
 
 ROUNDABOUT_EGO = (("ser", "ses", 0), 125.0, 8.0)
 RING_EGO = (("ex", "ee", 1), 0.0, 8.0)  # on the ring's inner lane, its exit two quarters on
+EXIT_EGO = (("ee", "nx", 1), 2.0, 6.0)  # on the ring's inner lane, 15 m before its exit
 JUNCTION_EGO = (("o0", "ir0", 0), 80.0, 8.0)
 START_EGO = (("o0", "ir0", 0), 62.0, 10.0)  # about intersection-v0's own start
 SCENES = [  # (name, env, ego, cars, env config, seconds)
@@ -23,6 +24,8 @@ SCENES = [  # (name, env, ego, cars, env config, seconds)
     *[(f"roundabout, on the ring, a wreck in the {where} 10 m into ('ee','nx',{lane})",
        "roundabout-v0", RING_EGO, [(("ee", "nx", lane), 10.0, 0.0, None)], {}, 10.0)
       for where, lane in (("other lane", 0), ("ego's lane", 1))],
+    ("roundabout, leaving the ring, a wreck 2.1 m across the exit road 10 m into ('nxs','nxr',0)",
+     "roundabout-v0", EXIT_EGO, [(("nxs", "nxr", 0), 10.0, 0.0, None, 2.1)], {}, 18.0),
     *[(f"junction, {turn}, clear", "intersection-v0", JUNCTION_EGO, [], {"destination": d}, 10.0)
       for turn, d in (("left turn", "o1"), ("straight", "o2"))],
     *[(f"junction, {turn}, car from the right s={s:g} m at 10 m/s", "intersection-v0",

@@ -4,6 +4,8 @@ path ahead, holds short of the ring or the junction, and goes through when the w
 import numpy as np
 import pytest
 
+from apf_highway.controller import APFController
+from apf_highway.episode import drive as drive_episode
 from apf_highway.episode import drive_staged
 from apf_highway.fields import SHAPES
 from apf_highway.highway import ROAD_END_MARGIN_M, staged_route_scene
@@ -127,7 +129,7 @@ def test_a_wreck_in_the_rings_other_lane_is_passed_without_stopping(shape):
     ego's path on the curved inner lane: judged in the path's frame (`controller.standing_mps`)
     it is a lane away and the ego drives on past it; in the straight frame of each path sample
     the wreck lies on the tangent's line ahead and the ego stops for it. (The circle's 12 m
-    radius covers the lane beside: it stops either way.)"""
+    radius covers the lane beside: it slows to the pass speed, `controller.pass_speed_mps`.)"""
     wreck = [(("ee", "nx", 0), 10.0, 0.0, None)]
     crashed, lowest, progress = drive("roundabout-v0", RING_EGO, wreck, shape, {"duration": 20})
     assert not crashed and lowest > 6.0 and progress > 90.0
@@ -145,6 +147,49 @@ def test_a_wreck_on_the_path_stops_the_ego_short_of_it(shape):
                                       [(("ee", "nx", 1), 10.0, 0.0, None)], shape,
                                       {"duration": 20})
     assert not crashed and lowest < 0.5 and progress < 25.0
+
+
+EXIT_EGO = (("ee", "nx", 1), 2.0, 6.0)  # on the ring's inner lane, 15 m before its exit
+EXIT_ROAD = ("nxs", "nxr", 0)  # the straight exit road beyond, one lane
+
+
+def drive_past_a_wreck(shape, across_m, params=None):
+    """The ego leaving the ring, a wreck 10 m into the exit road `across_m` [m] off its lane's
+    centre: (the episode's metrics, the ego's lowest speed [m/s] and its largest offset
+    across the exit road [m] while beside the wreck, how far past the wreck it ends [m])."""
+    env, obs = staged_route_scene("roundabout-v0", EXIT_EGO,
+                                  [(EXIT_ROAD, 10.0, 0.0, None, across_m)], {"duration": 18})
+    lane = env.unwrapped.road.network.get_lane(EXIT_ROAD)
+    beside = []
+
+    def on_frame(env, driver) -> None:
+        ego = env.unwrapped.vehicle
+        s, d = lane.local_coordinates(ego.position)
+        if abs(s - 10.0) < 5.0:
+            beside.append((float(ego.speed), abs(d)))
+
+    try:
+        metrics = drive_episode(env, APFController(shape, params), obs, on_frame)
+        past = lane.local_coordinates(env.unwrapped.vehicle.position)[0] - 10.0
+    finally:
+        env.close()
+    speeds, offsets = zip(*beside, strict=True) if beside else ((np.nan,), (np.nan,))
+    return metrics, min(speeds), max(offsets), past
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+@pytest.mark.parametrize("across_m", [2.1, -2.1])
+def test_a_wreck_beside_the_path_is_passed_slowly_within_the_lane(shape, across_m):
+    """A wreck half off the exit road, 0.1 m of gap across from an ego on the lane's centre:
+    the ego moves away within its lane (0.4-0.5 m, `step.pass_offset`), passes beside it at
+    the pass speed (`controller.pass_speed_mps`) without stopping, stays on the road and
+    touches nothing; with the pass off it stops short of it, as for a car on its path."""
+    metrics, lowest, widest, past = drive_past_a_wreck(shape, across_m)
+    assert not metrics.crashed and not metrics.offroad
+    assert 2.0 < lowest < 2.7 and 0.3 < widest < 0.7 and past > 10.0
+    off = Params().with_overrides({"controller.pass_speed_mps": 0.0})
+    metrics_off, _, _, past_off = drive_past_a_wreck(shape, across_m, off)
+    assert not metrics_off.crashed and past_off < -5.0
 
 
 def test_a_roundabout_episode_ends_before_its_exit_road_does():

@@ -21,10 +21,11 @@ def holder_lines(wreck_lane, wreck_s, params=None):
         env.close()
 
 
-def test_a_wreck_on_the_path_is_the_holder_and_no_pass_beside_it_is_free():
-    """A wreck 15 m ahead in the ego's lane, the ego on the ring at 8 m/s: the one holder."""
+def test_a_wreck_on_the_path_is_the_holder_and_leaves_no_pass_beside_it():
+    """A wreck 15 m ahead in the ego's lane, the ego on the ring at 8 m/s: the one holder, its
+    footprint overlapping the ego's across (a negative gap) at every offset within the lane."""
     (line,) = holder_lines(("ex", "ee", 1), 25.0)
-    assert "standing" in line and line.endswith("across: False")
+    assert "standing, gap across -" in line and line.endswith("pass offset +0.0 m")
 
 
 def test_a_wreck_in_the_other_ring_lane_holds_no_one():

@@ -234,9 +234,9 @@ def conflict_need(shape, ego_x, car, lane_start_m=20.0):
                     [1.0, x - ego_x, y, vx, vy, math.cos(h), math.sin(h)]])
     j_e, s_e, _ = step.path_coords(ego_x, 0.0, table, -1)
     n = len(table)
-    _, cp = plan_records(0.0)
-    _, need, _, nearest = step.conflicts(obs, table, j_e, n - 1, s_e, 0.0, 0.0, 0.0,
-                                         np.zeros(n), np.zeros(n), shape, FP, cp)
+    rp, cp = plan_records(0.0)
+    _, need, _, nearest, _ = step.conflicts(obs, table, j_e, n - 1, s_e, 0.0, 0.0, 0.0,
+                                            np.zeros(n), np.zeros(n), shape, FP, rp, cp)
     return need, nearest
 
 
@@ -325,8 +325,9 @@ def predicted_need(predict, ego_x=0.0, ego_v=8.0):
                     [1.0, 30.0 - ego_x, -30.0, -ego_v, 8.0, 0.0, 1.0]])  # relative to the ego
     n, j_e = len(table), int(ego_x)
     t_at, v_at = step.arrival_plan(table, j_e, n - 1, ego_x, ego_v, ego_v, 1 / 15, rp, cp)
-    _, need, _, nearest = step.conflicts(obs, table, j_e, n - 1, ego_x, ego_v, 0.0, 0.0, t_at,
-                                         v_at, SHAPE_CODES["centred-ellipse"], FP, cp)
+    _, need, _, nearest, _ = step.conflicts(obs, table, j_e, n - 1, ego_x, ego_v, 0.0, 0.0,
+                                            t_at, v_at, SHAPE_CODES["centred-ellipse"], FP, rp,
+                                            cp)
     return need, nearest
 
 
@@ -392,3 +393,64 @@ def test_a_standing_car_beside_a_curve_ahead_covers_only_the_straight_frames_pat
     framed = [step.path_frame_eta(s_o, d_o, rel, table[j, step.PATH_S], 8.0, shape, FP)
               for j in range(1, 40)]
     assert min(straight) < 1.0 and min(framed) >= 1.0
+
+
+def standing_car_obs(cars, ego_v=0.0):
+    """An observation of an ego at the origin along +x at ego_v [m/s] and cars (x, y, speed
+    along +x) [m, m/s], parallel to the path (rows relative to the ego)."""
+    rows = [[1.0, 0.0, 0.0, ego_v, 0.0, 1.0, 0.0]]
+    rows += [[1.0, x, y, v - ego_v, 0.0, 1.0, 0.0] for x, y, v in cars]
+    return np.array(rows)
+
+
+def pass_records(pass_speed_mps=2.5):
+    params = Params().with_overrides({"controller.pass_speed_mps": pass_speed_mps})
+    return params.road.record[0], params.controller.record[0]
+
+
+@pytest.mark.parametrize("cars, offset", [
+    ([(20.0, 2.1, 0.0)], -0.4),    # 0.1 m of gap at 0; 0.5 (clearance + tracking) at -0.4
+    ([(20.0, -2.1, 0.0)], 0.4),    # the same on the other side
+    ([(20.0, 1.95, 0.0)], -0.4),   # 0.5 m of gap is out of the lane's room; 0.3 at -0.4
+    ([(20.0, 1.5, 0.0)], 0.0),     # no offset within the lane leaves 0.3 m: none
+    ([(20.0, 2.1, 0.0), (25.0, -2.1, 0.0)], 0.0),  # a wreck each side: either way closes one
+    ([(20.0, 2.1, 5.0)], 0.0),     # a moving car is no wreck to pass
+    ([(20.0, 3.0, 0.0)], 0.0),     # 1 m of gap at 0 already
+    ([(-8.0, 2.1, 0.0)], 0.0),     # behind the ego, clear of it
+], ids=["left", "right", "tight", "no-room", "both-sides", "moving", "clear", "behind"])
+def test_the_pass_offset_is_the_smallest_that_leaves_the_clearance(cars, offset):
+    """A 4 m lane leaves a 2 m ego 0.5 m of offset either side with the edge margin; a parallel
+    car's footprint reaches 2 m across from its centre to the ego's (both 2 m wide)."""
+    path = straight_path()
+    for pass_speed, expected in ((2.5, offset), (0.0, 0.0)):
+        rp, cp = pass_records(pass_speed)
+        d = step.pass_offset(standing_car_obs(cars), path, 0, 30, 0.0, 0.0, np.zeros(len(path)),
+                             SHAPE_CODES["focal-relative"], FP, rp, cp)
+        assert d == pytest.approx(expected)
+
+
+def pass_conflict(shape, pass_speed, ahead_m, ego_v):
+    """`step.conflicts` of an ego at ego_v [m/s] on a straight path, already at the pass
+    offset, and a wreck ahead_m [m] ahead, 2.1 m across: (need, nearest, speed cap)."""
+    path, obs = straight_path(), standing_car_obs([(ahead_m, 2.1, 0.0)], ego_v)
+    n = len(path)
+    rp, cp = pass_records(pass_speed)
+    v_at = np.full(n, ego_v)
+    d_off = step.pass_offset(obs, path, 0, 30, 0.0, ego_v, v_at, shape, FP, rp, cp)
+    _, need, _, nearest, v_cap = step.conflicts(obs, path, 0, 30, 0.0, ego_v, 0.0, 0.0,
+                                                np.zeros(n), v_at, shape, FP, rp, cp, d_off,
+                                                d_off)
+    return need, nearest, v_cap
+
+
+@pytest.mark.parametrize("shape", list(SHAPE_CODES.values()))
+def test_a_standing_car_that_leaves_a_pass_slows_the_ego_and_asks_no_stop(shape):
+    """Every shape's field covers the path beside a wreck 2.1 m across. An ego at 8 m/s 40 m
+    before it is asked down to the pass speed by the field's edge, not to a stop; inside the
+    field at the pass speed, it is held to it; with the pass off it stops short of the field."""
+    need, nearest, v_cap = pass_conflict(shape, 2.5, 40.0, 8.0)
+    assert need < 0.0 and not math.isfinite(nearest) and v_cap == np.inf
+    need, nearest, v_cap = pass_conflict(shape, 2.5, 6.0, 2.5)
+    assert need == 0.0 and not math.isfinite(nearest) and v_cap == 2.5
+    need, nearest, v_cap = pass_conflict(shape, 0.0, 40.0, 8.0)
+    assert need < 0.0 and math.isfinite(nearest) and v_cap == np.inf
