@@ -1535,10 +1535,10 @@ def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp):
     for gap in (cp.pass_clearance_m + PASS_TRACKING_M, cp.pass_clearance_m):
         for k in range(2 * steps + 1):  # 0, +step, -step, +2 step, ...
             d = PASS_OFFSET_STEP_M * ((k + 1) // 2) * (1.0 if k % 2 else -1.0)
-            clear = True
-            for c in range(n):
-                clear = clear and abs(cars[c, 0] - d) - cars[c, 1] >= gap
-            if clear:
+            c = 0
+            while c < n and abs(cars[c, 0] - d) - cars[c, 1] >= gap:
+                c += 1
+            if c == n:  # every standing car clear at this offset
                 return d
     return 0.0
 
