@@ -249,6 +249,17 @@ class ControllerParams(_Validated):
     # default, its tables not rerun with the ramp (docs/tuning.md measures it there)
     route_brake_ramp: bool = True
     lane_brake_ramp: bool = False
+    # route: the heading reference carries the path's curve (step.curve_heading_feedforward):
+    # highway-env's bicycle moves at its slip angle off its heading, and the heading loop lags
+    # the curve, so without it the ego runs a few decimetres off its path on a ring
+    route_curve_feedforward: bool = True
+    # route: below step.MIN_STEER_SPEED_MPS the steering is set for the path's curve ahead
+    # instead of the heading loop's: standing at a hold line, that loop wound the steering to
+    # its limit, and the ego started off into a swerve
+    route_standing_steer: bool = True
+    # route: the pass offset (step.pass_offset) leaves its gap to the ego's footprint turned as
+    # it is: following a curve, the ego points its slip angle off the path
+    pass_turned_offset: bool = True
     # route: a path sample on a lane the ego has not entered is also a conflict where a car's
     # field will cover it when the ego gets there (the car in a straight line, at
     # conflict_lookahead_s at most: step.eta_by_then)

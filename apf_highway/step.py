@@ -58,6 +58,10 @@ PASS_OFFSET_STEP_M = 0.1
 PASS_TRACKING_M = 0.2
 """A pass offset is chosen for this much more gap than `pass_clearance_m` where the lane has the
 room: the ego approaches its offset first-order and lags it on a curve [m]."""
+FF_WINDOW_M = 10.0
+"""The route step's steering takes the path's curvature over this much of it about the
+look-ahead point (`path_curvature_at`): over 1-5 m the cubic joins of roundabout-v0's entries
+and exits kicked the steering into its rate limit [m]."""
 ROLLBACK_RANGE_M = 8.0
 """A car ahead rolling back at the ego is backed off from when its bumper gap is under this
 (`reverse_floor`; highway-env's jams stop cars 2-5 m apart) [m]."""
@@ -1180,20 +1184,22 @@ def following_gap(v_mps, cp):
 
 @_jit
 def steering_command(d_ego, d_target, force_d, d_min, d_max, speed, heading, lane_heading_ahead,
-                     steering_prev, dt, vehicle_length, fp, rp, cp, k_lane=-1.0):
+                     steering_prev, dt, vehicle_length, fp, rp, cp, k_lane=-1.0,
+                     heading_ff=0.0):
     """Steering angle [rad] from the lateral terms (lane attraction towards d_target, the
     obstacles' lateral force, capped at `max_in_lane_offset_m` of shift, and the road-edge
     barrier between d_min and d_max [m]) -> lateral speed -> heading reference -> the kinematic
     bicycle model, with steering and steering-rate limits. k_lane: a larger lane attraction
-    gain [1/s] (negative: none; `quick_attraction`)."""
+    gain [1/s] (negative: none; `quick_attraction`). heading_ff: added to the heading reference
+    [rad] (`curve_heading_feedforward`)."""
     max_push = rp.k_lane * rp.max_in_lane_offset_m
     speed = max(speed, MIN_STEER_SPEED_MPS)
     v_lat = (quick_attraction(d_ego, d_target, speed, k_lane, rp, cp)
              + min(max(force_d, -max_push), max_push)
              + edge_barrier(d_ego, d_min, d_max, fp.width_m / 2, rp))
     offset = math.asin(min(max(v_lat / speed, -1.0), 1.0))
-    heading_ref = lane_heading_ahead + min(max(offset, -cp.heading_offset_max_rad),
-                                           cp.heading_offset_max_rad)
+    heading_ref = lane_heading_ahead + heading_ff + min(max(offset, -cp.heading_offset_max_rad),
+                                                        cp.heading_offset_max_rad)
     heading_rate = cp.kp_heading * wrap_to_pi(heading_ref - heading)
     slip = math.asin(min(max(vehicle_length / 2 / speed * heading_rate, -1.0), 1.0))
     steering = min(max(math.atan(2 * math.tan(slip)), -cp.steer_max_rad), cp.steer_max_rad)
@@ -1334,6 +1340,41 @@ def path_heading_at(path, j, s_m):
     h0 = path[j, PATH_HEADING]
     w = (s_m - path[j, PATH_S]) / max(path[j + 1, PATH_S] - path[j, PATH_S], TINY_M)
     return h0 + min(max(w, 0.0), 1.0) * wrap_to_pi(path[j + 1, PATH_HEADING] - h0)
+
+
+@_jit
+def path_curvature_at(path, j, s_m):
+    """The path's signed curvature [1/m] (positive turning left) over `FF_WINDOW_M` about arc
+    length s_m [m], searched from sample j: its heading's change over the window, per metre."""
+    half = FF_WINDOW_M / 2
+    j0 = j
+    while j0 > 0 and path[j0, PATH_S] > s_m - half:
+        j0 -= 1
+    return wrap_to_pi(path_heading_at(path, j0, s_m + half)
+                      - path_heading_at(path, j0, s_m - half)) / FF_WINDOW_M
+
+
+@_jit
+def curve_slip(k, vehicle_length):
+    """The slip angle [rad] at which highway-env's kinematic bicycle (yaw rate v sin(beta) /
+    (L / 2)) runs round a curve of curvature k [1/m]: sin(beta) = k L / 2 (L [m])."""
+    return math.asin(min(max(k * vehicle_length / 2, -1.0), 1.0))
+
+
+@_jit
+def curve_heading_feedforward(path, j, s_m, speed, vehicle_length, dt, cp):
+    """The heading reference's share [rad] that holds a car at `speed` [m/s] on the path's
+    curve at arc length s_m [m] (searched from sample j) with no lateral error, k being the
+    curvature there (`path_curvature_at`). highway-env's kinematic bicycle moves at its slip
+    angle beta off its heading (`curve_slip`): the heading must point beta off the path, to the
+    curve's outside. The heading loop turns at kp_heading x its error, with the look-ahead's
+    tau_pursuit_s x speed x k of error already: turning at the curve's rate speed x k takes
+    speed x k x (1 / kp_heading - tau_pursuit_s) more. And highway-env moves the car along its
+    heading at the start of each step of dt [s] (the policy period; the simulation's on the
+    routes' envs), half a step's turn behind the curve: speed x k x dt / 2 more."""
+    k = path_curvature_at(path, j, s_m)
+    return (speed * k * (1.0 / cp.kp_heading - cp.tau_pursuit_s + dt / 2)
+            - curve_slip(k, vehicle_length))
 
 
 @_jit
@@ -1502,7 +1543,15 @@ def speed_bound(v_s, v_at, j_e, j_end):
 
 
 @_jit
-def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp):
+def turned_extent(obs, h_e, fp):
+    """How much further across the path [m] the ego's footprint reaches, turned as it is off
+    the path's heading h_e [rad] (by the slip angle, on a curve it follows), than aligned."""
+    turn = wrap_to_pi(math.atan2(obs[0, 6], obs[0, 5]) - h_e)
+    return (fp.length_m * abs(math.sin(turn)) + fp.width_m * (abs(math.cos(turn)) - 1.0)) / 2
+
+
+@_jit
+def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp, h_e=np.nan):
     """The offset across the path [m] at which the ego passes the cars that stand beside its
     path ahead (slower than `standing_mps`, from a footprint behind the ego's centre to as far
     beyond the last sample j_end as their field, `field_reach` at the ego's `speed_bound`,
@@ -1510,8 +1559,11 @@ def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp):
     the ego's side `edge_margin_m` inside its lane (where the edge barrier starts; where a
     route's lanes join, the path's samples lie up to a metre off either lane) and leaves each
     of them `pass_clearance_m` of gap across (footprints as `footprint_extents` in the path's
-    frame), `PASS_TRACKING_M` more where one does. 0 when 0 does, when no offset does (the ego
-    then waits, as for a car on its path), and with `pass_speed_mps` 0."""
+    frame), `PASS_TRACKING_M` more where one does; with `pass_turned_offset` and the path's
+    heading at the ego h_e [rad] given, first both to the ego's footprint turned as it is
+    (`turned_extent`: on a curve it follows, the ego points its slip angle off the path, and
+    within a car's length `conflicts` checks the pass with it). 0 when 0 does, when no offset
+    does (the ego then waits, as for a car on its path), and with `pass_speed_mps` 0."""
     if cp.pass_speed_mps <= 0.0:
         return 0.0
     ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
@@ -1532,7 +1584,11 @@ def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp):
             n += 1
     room = (path[j_e, PATH_WIDTH] - fp.width_m) / 2 - rp.edge_margin_m
     steps = int(max(room, 0.0) / PASS_OFFSET_STEP_M + 1e-9)
-    for gap in (cp.pass_clearance_m + PASS_TRACKING_M, cp.pass_clearance_m):
+    turned = turned_extent(obs, h_e, fp) if cp.pass_turned_offset and not math.isnan(
+        h_e) else 0.0
+    for tier in range(4 if turned > 0.0 else 2):  # the turned footprint's gaps first
+        gap = cp.pass_clearance_m + (PASS_TRACKING_M if tier % 2 == 0 else 0.0) + (
+            turned if tier < 2 else 0.0)
         for k in range(2 * steps + 1):  # 0, +step, -step, +2 step, ...
             d = PASS_OFFSET_STEP_M * ((k + 1) // 2) * (1.0 if k % 2 else -1.0)
             c = 0
@@ -1591,9 +1647,7 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
     front_m = fp.length_m / 2  # the ego's front bumper ahead of its centre
     buffer_s = min_buffer_s(v_s, fp)
     v_bound = speed_bound(v_s, v_at, j_e, j_end)
-    # how much further across the ego's footprint reaches, turned off the path, than aligned
-    turn = wrap_to_pi(math.atan2(obs[0, 6], obs[0, 5]) - h_e)
-    turned_d = (fp.length_m * abs(math.sin(turn)) + fp.width_m * (abs(math.cos(turn)) - 1.0)) / 2
+    turned_d = turned_extent(obs, h_e, fp)
     for i in range(1, obs.shape[0]):
         if not is_present(obs, i):
             continue
@@ -1753,7 +1807,7 @@ def route_step(obs, path, config, state, field, road, controller):
     speed = math.sqrt(obs[0, 3] * obs[0, 3] + obs[0, 4] * obs[0, 4])
     j_e, s_e, d_e, h_e, v_s, v_d, j_end, v_des, t_at, v_at = route_plan(
         obs, path, st.path_index, cf.dt_s, fp, rp, cp)
-    d_off = pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, cf.shape, fp, rp, cp)
+    d_off = pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, cf.shape, fp, rp, cp, h_e)
     push, need, force_d, nearest, v_cap = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
                                                     t_at, v_at, cf.shape, fp, rp, cp, d_e, d_off)
     need = min(need, road_end_need(path, j_e, j_end, s_e, v_s, fp, cp))
@@ -1765,10 +1819,21 @@ def route_step(obs, path, config, state, field, road, controller):
     # passing, the edge barrier starts PASS_TRACKING_M beyond the offset's reach: its gain,
     # meant for speed, swings the heading at the pass speed, and the tail with it
     edge = path[j_e, PATH_WIDTH] / 2 + (PASS_TRACKING_M if d_off != 0.0 else 0.0)
-    s_ahead = s_e + max(speed, MIN_STEER_SPEED_MPS) * cp.tau_pursuit_s
-    steer = steering_command(d_e, d_off, force_d, -edge, edge, speed, heading,
-                             path_heading_at(path, j_e, s_ahead), st.steering_rad, cf.dt_s,
-                             cf.vehicle_length_m, fp, rp, cp)
+    steer_speed = max(speed, MIN_STEER_SPEED_MPS)
+    s_ahead = s_e + steer_speed * cp.tau_pursuit_s
+    if cp.route_standing_steer and speed < MIN_STEER_SPEED_MPS:
+        # too slow to turn: the wheels are set for the curve ahead, not wound up by a heading
+        # error that the car cannot take out until it moves
+        slip = curve_slip(path_curvature_at(path, j_e, s_ahead), cf.vehicle_length_m)
+        steer = steering_rate_limited(math.atan(2 * math.tan(slip)), st.steering_rad, cf.dt_s,
+                                      cp, speed, cf.vehicle_length_m)
+    else:
+        heading_ff = curve_heading_feedforward(
+            path, j_e, s_ahead, steer_speed, cf.vehicle_length_m, cf.dt_s,
+            cp) if cp.route_curve_feedforward else 0.0
+        steer = steering_command(d_e, d_off, force_d, -edge, edge, speed, heading,
+                                 path_heading_at(path, j_e, s_ahead), st.steering_rad, cf.dt_s,
+                                 cf.vehicle_length_m, fp, rp, cp, heading_ff=heading_ff)
     st.steering_rad = steer
     st.path_index = j_e
     st.conflict_m = nearest

@@ -35,7 +35,7 @@ def holders(driver, obs: np.ndarray) -> list[str]:
     shape, dt = int(driver.config["shape"][0]), float(driver.config["dt_s"][0])
     j_e, s_e, d_e, h_e, v_s, v_d, j_end, _, t_at, v_at = step.route_plan(obs, path, -1, dt, fp,
                                                                       rp, cp)
-    d_off = step.pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp)
+    d_off = step.pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp, h_e)
     lines = []
     for i in range(1, obs.shape[0]):
         if not step.is_present(obs, i):

@@ -74,13 +74,15 @@ def test_ego_yields_to_a_car_crossing_from_the_right(destination, s):
     assert not crashed and lowest < 5.0 and progress > 30.0  # and then goes on
 
 
-@pytest.mark.parametrize("car_s", [60.0, 64.0])
+@pytest.mark.parametrize("car_s", [64.0, 66.0])
 def test_ego_turning_left_yields_to_a_car_that_will_cross_when_it_gets_there(car_s):
     """intersection-v0's own start: the ego 38 m before the junction at 10 m/s, turning left,
     and a car from the left (('o1', 'ir1', 0) at car_s [m], 8 m/s, straight on to o3) whose
     field covers the ego's path only once both are at the crossing. Judged where the car will
     be when the ego gets there (`controller.conflict_predict`), the ego yields and then turns;
-    judged where the car is now, it enters the junction in front of the car and is hit."""
+    judged where the car is now, it enters the junction in front of the car and is hit (at
+    car_s = 60 m too before the route step's steering followed its curve,
+    `controller.route_curve_feedforward`: now it passes in front there)."""
     ego = (("o0", "ir0", 0), 62.0, 10.0)
     car = [(("o1", "ir1", 0), car_s, 8.0, "o3")]
     config = {"destination": "o1"}

@@ -429,6 +429,20 @@ def test_the_pass_offset_is_the_smallest_that_leaves_the_clearance(cars, offset)
         assert d == pytest.approx(expected)
 
 
+@pytest.mark.parametrize("turned_offset, offset", [(True, -0.5), (False, -0.4)])
+def test_the_pass_offset_leaves_its_gap_to_the_turned_footprint(turned_offset, offset):
+    """An ego turned 0.1 rad off a straight path (a curve's slip angle) reaches 0.24 m further
+    across: beside a wreck 2.1 m across, the offset leaves 0.3 m of gap to that footprint
+    (-0.5 m: 0.6 m aligned) rather than 0.5 m to the aligned one (-0.4 m)."""
+    obs = standing_car_obs([(20.0, 2.1, 0.0)])
+    obs[0, 5:7] = math.cos(0.1), math.sin(0.1)
+    params = Params().with_overrides({"controller.pass_turned_offset": turned_offset})
+    d = step.pass_offset(obs, straight_path(), 0, 30, 0.0, 0.0, np.zeros(61),
+                         SHAPE_CODES["focal-relative"], FP, params.road.record[0],
+                         params.controller.record[0], 0.0)
+    assert d == pytest.approx(offset)
+
+
 def pass_conflict(shape, pass_speed, ahead_m, ego_v):
     """`step.conflicts` of an ego at ego_v [m/s] on a straight path, already at the pass
     offset, and a wreck ahead_m [m] ahead, 2.1 m across: (need, nearest, speed cap)."""
@@ -454,3 +468,82 @@ def test_a_standing_car_that_leaves_a_pass_slows_the_ego_and_asks_no_stop(shape)
     assert need == 0.0 and not math.isfinite(nearest) and v_cap == 2.5
     need, nearest, v_cap = pass_conflict(shape, 0.0, 40.0, 8.0)
     assert need < 0.0 and math.isfinite(nearest) and v_cap == np.inf
+
+
+def ring_path(radius_m, turn, length_m=150.0):
+    """A path table along a circle of radius_m [m] from the origin (heading +x), turning left
+    (turn = +1) or right (-1), length_m [m] of it, 4 m wide, no speed limit."""
+    s = np.arange(int(length_m) + 1, dtype=np.float64)
+    h = turn * s / radius_m
+    return route.path_table(radius_m * np.sin(s / radius_m),
+                            turn * radius_m * (1.0 - np.cos(s / radius_m)), h, s, 4.0, np.inf,
+                            1.0 / radius_m, 0.0)
+
+
+def ring_offsets(radius_m, turn, speed_mps, feedforward):
+    """The ego's offsets across a ring path [m] over its last 50 m, driven by `route_step` at a
+    fixed speed [m/s] at 15 Hz on highway-env's own kinematic bicycle (no other car)."""
+    from highway_env.vehicle.kinematics import Vehicle
+
+    path = ring_path(radius_m, turn)
+    params = Params().with_overrides({"controller.route_curve_feedforward": feedforward})
+    records = tuple(getattr(params, k).record for k in ("field", "road", "controller"))
+    dt = 1.0 / 15
+    config = step.initial_config(SHAPE_CODES["focal-relative"], dt, Vehicle.LENGTH)
+    state = step.initial_state()
+    ego = Vehicle(None, [0.0, 0.0], 0.0, speed_mps)
+    offsets = []
+    while True:
+        obs = np.array([[1.0, *ego.position, *ego.velocity, math.cos(ego.heading),
+                         math.sin(ego.heading)]])
+        result = step.StepResult._make(step.route_step(obs, path, config, state, *records))
+        j, s, d = step.path_coords(*ego.position, path, -1)
+        if s > path[-1, step.PATH_S] - 10.0:
+            return np.array(offsets)
+        if s > path[-1, step.PATH_S] - 60.0:
+            offsets.append(d)
+        ego.act({"acceleration": 0.0, "steering": result.steering_rad})
+        ego.step(dt)
+
+
+@pytest.mark.parametrize("turn", [1, -1], ids=["left", "right"])
+@pytest.mark.parametrize("speed", [2.5, 8.0])
+def test_the_ego_keeps_its_path_on_a_ring(turn, speed):
+    """On a 25 m ring (roundabout-v0's lanes are 20-28 m) the heading's curve feed-forward keeps
+    the ego within 2 cm of its path; without it, highway-env's bicycle, moving at its slip angle
+    off its heading, and the heading loop's lag run it 0.2-0.3 m off at these speeds."""
+    with_ff = ring_offsets(25.0, turn, speed, True)
+    without = ring_offsets(25.0, turn, speed, False)
+    assert np.abs(with_ff).max() < 0.02
+    assert np.abs(without).min() > 0.15
+
+
+@pytest.mark.parametrize("turn", [1, -1])
+def test_path_curvature_is_signed_and_zero_on_a_straight(turn):
+    ring = ring_path(25.0, turn)
+    assert step.path_curvature_at(ring, 40, 40.0) == pytest.approx(turn / 25.0, rel=1e-3)
+    assert step.path_curvature_at(straight_path(), 20, 20.0) == 0.0
+
+
+@pytest.mark.parametrize("standing_steer", [True, False])
+def test_a_standing_ego_sets_its_wheels_for_the_curve_not_its_heading_error(standing_steer):
+    """An ego standing on a 25 m left-hand ring, its heading 0.2 rad right of the path's, for
+    3 s: its steering settles at the curve's own (atan(2 tan(beta)), sin(beta) = L / 2R = 0.1:
+    0.20 rad); with the heading loop instead (`route_standing_steer` off) it winds up to the
+    steering limit, with which it would start off."""
+    path = ring_path(25.0, 1)
+    params = Params().with_overrides({"controller.route_standing_steer": standing_steer})
+    records = tuple(getattr(params, k).record for k in ("field", "road", "controller"))
+    config = step.initial_config(SHAPE_CODES["focal-relative"], 1.0 / 15, 5.0)
+    state = step.initial_state()
+    h = 40.0 / 25.0 - 0.2  # 40 m along it
+    x, y = 25.0 * math.sin(40.0 / 25.0), 25.0 * (1.0 - math.cos(40.0 / 25.0))
+    obs = np.array([[1.0, x, y, 0.0, 0.0, math.cos(h), math.sin(h)]])
+    for _ in range(45):
+        steering = step.StepResult._make(step.route_step(obs, path, config, state,
+                                                         *records)).steering_rad
+    curve = math.atan(2 * math.tan(math.asin(5.0 / 2 / 25.0)))
+    if standing_steer:
+        assert steering == pytest.approx(curve, abs=1e-6)
+    else:
+        assert steering == pytest.approx(params.controller.steer_max_rad)
