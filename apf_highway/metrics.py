@@ -105,7 +105,7 @@ class MetricsRecorder:
         self.heading.append(float(ego.heading))
         if lane.speed_limit:
             self.max_overspeed = max(self.max_overspeed, float(ego.speed - lane.speed_limit))
-        self.offroad |= not bool(ego.on_road)
+        self.offroad |= not on_road(core.road.network, ego)
         self._progress(ego)
         s_ego, _ = lane.local_coordinates(ego.position)
         heading_err = ego.heading - lane.heading_at(s_ego)
@@ -223,6 +223,29 @@ class MetricsRecorder:
 
 HEAD_ON_RAD = math.pi / 2
 """A car whose heading differs from the ego's by more than this drives the other way [rad]."""
+
+
+def on_road(network, vehicle) -> bool:
+    """Whether the vehicle's centre lies on the road: on its own lane (highway-env's
+    `on_road`), on any lane of the network, or between the centre lines of two lanes of one
+    road. highway-env's own flag reads only the lane it takes as the vehicle's (the nearest by
+    distance and heading), and two lanes of one road do not always meet: racetrack-v0's f-g
+    lanes, 5 m wide, lie 5.09 m apart, so a car changing lane there is on neither for a step."""
+    if vehicle.on_road:
+        return True
+    position = vehicle.position
+    for roads in network.graph.values():
+        for lanes in roads.values():
+            sides = set()
+            for lane in lanes:
+                s, r = lane.local_coordinates(position)
+                if lane.on_lane(position, s, r):
+                    return True
+                if 0.0 <= s <= lane.length and abs(r) <= lane.width_at(s):
+                    sides.add(r > 0.0)
+            if len(sides) == 2:  # beside a lane on either side
+                return True
+    return False
 
 
 def _wrap(angle: float) -> float:

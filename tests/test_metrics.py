@@ -169,3 +169,25 @@ def test_select_rows_keeps_the_asked_rows_of_the_asked_controllers_in_order(tmp_
         ("a", "1.0", "2"), ("a", "2.0", "2")]
     assert len(select_rows(path, lambda r: True)) == 12
     assert [r["seed"] for r in select_rows(path, lambda r: True, "b")[:3]] == ["2", "3", "11"]
+
+
+def test_a_car_between_two_lanes_that_do_not_quite_meet_is_on_the_road():
+    """racetrack-v0's f-g lanes, 5 m wide, lie 5.09 m apart: a car at the seam is on neither
+    lane (highway-env's own flag is False); it is on the road, between two lanes of one road,
+    and a car beyond the outer lane's edge is not."""
+    import gymnasium as gym
+
+    from apf_highway.metrics import on_road
+
+    env = gym.make("racetrack-v0")
+    env.reset(seed=0)
+    road = env.unwrapped.road
+    inner, outer = road.network.get_lane(("f", "g", 0)), road.network.get_lane(("f", "g", 1))
+    s = inner.length / 2
+    seam = (inner.position(s, 0.0) + outer.position(s, 0.0)) / 2
+    assert not inner.on_lane(seam) and not outer.on_lane(seam)  # the seam the test is about
+    at_seam = Vehicle(road, seam, inner.heading_at(s), 10.0)
+    assert not at_seam.on_road and on_road(road.network, at_seam)
+    beyond = Vehicle(road, outer.position(s, outer.width), outer.heading_at(s), 10.0)
+    assert not on_road(road.network, beyond)
+    env.close()
