@@ -7,7 +7,8 @@ ones) episode by episode, for the episodes both runs hold.
 OLD, NEW: a bench output folder (its results.sqlite, full precision) or an episodes.csv file
 (as written, rounded). Two folders are compared at full precision; a folder against a CSV is
 read as the episodes.csv it would write (`exports.episode_rows`, six digits). Prints how many
-episodes are in both and how many match exactly; exits 1 if any differs. `--ignore-param KEY`
+episodes are in both and how many match exactly, and for each that differs (20 at most) the
+columns it differs in; exits 1 if any differs. `--ignore-param KEY`
 pairs rows whose params differ only in KEY: a run with `--set KEY=...` against one without.
 """
 
@@ -79,7 +80,8 @@ def main() -> int:
     print(f"{len(common)} episodes in both runs, {len(common) - len(differ)} identical in "
           f"{', '.join(BEHAVIOUR)}")
     for k in differ[:20]:
-        print("differs:", dict(zip(KEY, k, strict=True)))
+        columns = [c for c, a, b in zip(BEHAVIOUR, old[k], new[k], strict=True) if a != b]
+        print("differs:", dict(zip(KEY, k, strict=True)), "in", ", ".join(columns))
     return 1 if differ else 0
 
 

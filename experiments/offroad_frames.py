@@ -1,0 +1,61 @@
+"""The frames of an episode where highway-env's own `on_road` is False: the time [s], the lane
+highway-env takes as the ego's, the ego's lateral offset [m] from each lane of that road (and its
+width), and whether `metrics.on_road` (the `offroad` column's test) holds the ego on the road.
+
+    python experiments/offroad_frames.py [--env racetrack-v0] [--controller focal-relative]
+                                         [--seed 1001] [--set KEY=VALUE ...]
+"""
+
+import argparse
+import sys
+
+from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
+from apf_highway.errors import UsageError
+from apf_highway.metrics import on_road
+from apf_highway.params import Params
+
+
+def offroad_frames(spec: EpisodeSpec) -> list[str]:
+    """One line per frame where highway-env's flag is False."""
+    lines: list[str] = []
+
+    def on_frame(env, driver) -> None:
+        core = env.unwrapped
+        ego, network = core.vehicle, core.road.network
+        if ego.on_road:
+            return
+        start, end, _ = ego.lane_index
+        offsets = []
+        for k, lane in enumerate(network.graph[start][end]):
+            s, r = lane.local_coordinates(ego.position)
+            offsets.append(f"lane {k} {r:+.3f} (width {lane.width_at(s):g})")
+        lines.append(f"t {core.time:5.1f} s  {ego.lane_index}  {', '.join(offsets)}  "
+                     f"on the road: {on_road(network, ego)}")
+
+    run_episode(spec, on_frame=on_frame)
+    return lines
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="racetrack-v0")
+    parser.add_argument("--controller", default="focal-relative", help=", ".join(CONTROLLERS))
+    parser.add_argument("--seed", type=int, default=1001)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args()
+    try:
+        overrides = dict(item.split("=", 1) for item in args.set if "=" in item)
+        if len(overrides) != len(args.set):
+            raise UsageError(f"--set takes KEY=VALUE, got {args.set}")
+        spec = EpisodeSpec(args.env, args.controller, args.seed,
+                           params=Params().with_overrides(overrides))
+        lines = offroad_frames(spec)
+    except UsageError as exc:
+        print(f"offroad_frames: {exc}", file=sys.stderr)
+        return 2
+    print("\n".join(lines) if lines else "highway-env's on_road held at every frame")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
