@@ -281,6 +281,11 @@ class ControllerParams(_Validated):
     pass_clearance_m: float = _p(
         0.3, 0.0, 5.0, doc="route: the gap across between the two footprints a pass beside a "
                            "standing car keeps at least [m]")
+    pass_edge_margin_m: float = _p(
+        -0.5, -2.0, 2.0, doc="route: the pass offset (step.pass_offset) keeps the ego's side at "
+                            "least this far inside its lane's edge; negative: at most this far "
+                            "beyond it, over the line (onto the lane beside or, on a one-lane "
+                            "exit road, its shoulder; the ego's centre stays on the lane) [m]")
     conflict_lookahead_s: float = _p(
         3.0, 0.0, 10.0, doc="route: a car whose field covers a path sample asks nothing if it "
                             "will have passed it, clear of it, by the time the ego (going on as "

@@ -115,9 +115,9 @@ def sample(network, lanes: list) -> tuple[tuple, np.ndarray, float, float]:
     end_s_m). Where a lane does not begin where the previous one ends (roundabout-v0's entries
     and exits join the ring a few metres off its lane ends), the path leaves the previous lane
     at its end and joins the next `BRIDGE_M` after the point nearest that end, on a cubic
-    Hermite curve (position and heading continuous). It stays on the previous lane to its end
-    because highway-env counts a car off the road once it is a lane's half-width off the lane
-    it is nearest."""
+    Hermite curve (position and heading continuous; its samples marked `PATH_BRIDGE`). It stays
+    on the previous lane to its end because a car whose centre is on no lane is off the road
+    (`metrics.on_road`)."""
     run_out = list(lanes)
     while len(run_out) < 50:  # the network's next lanes past the route's end, while they exist
         last = run_out[-1]
@@ -145,18 +145,21 @@ def sample(network, lanes: list) -> tuple[tuple, np.ndarray, float, float]:
         starts[k] = min(s_join + BRIDGE_M, lane.length)
         bridges[k] = (prev, ends[k - 1], lane, starts[k])
     points: list[tuple[float, float, float, float, float]] = []  # x, y, heading, width, limit
+    on_bridge: list[float] = []  # 1 for a bridge's sample
     marks = []  # path index where each lane's own samples begin
     firsts = []  # path index where each lane begins (its bridge, if any, included)
     for k, lane in enumerate(objects):
         firsts.append(len(points))
         if k in bridges:
             points.extend(_bridge(*bridges[k]))
+        on_bridge.extend([1.0] * (len(points) - len(on_bridge)))
         marks.append(len(points))
         n = max(int(math.ceil((ends[k] - starts[k]) / PATH_STEP_M)), 1)
         for s in np.linspace(starts[k], ends[k], n, endpoint=False):
             x, y = lane.position(s, 0.0)
             points.append((x, y, lane.heading_at(s), lane.width_at(s),
                            lane.speed_limit or math.inf))
+        on_bridge.extend([0.0] * (len(points) - len(on_bridge)))
     firsts.append(len(points))
     last = objects[-1]
     x, y = last.position(last.length, 0.0)
@@ -164,29 +167,32 @@ def sample(network, lanes: list) -> tuple[tuple, np.ndarray, float, float]:
     for s in np.arange(0.0, RUN_OUT_M + PATH_STEP_M, PATH_STEP_M):  # straight on past the end
         points.append((x + s * math.cos(h), y + s * math.sin(h), h, last.width_at(last.length),
                        ROAD_END_SPEED_LIMIT_MPS))
+    on_bridge.extend([0.0] * (len(points) - len(on_bridge)))
     pts = np.array(points, dtype=np.float64)
     s_path = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts[:, :2], axis=0).T))])
     lane_start = np.empty(len(points))
     for first, stop in zip(firsts, [*firsts[1:], len(points)], strict=True):
         lane_start[first:stop] = s_path[first] if first < len(points) else 0.0
     table = path_table(pts[:, 0], pts[:, 1], pts[:, 2], s_path, pts[:, 3], pts[:, 4],
-                       curvature(pts[:, 2], s_path), lane_start)
+                       curvature(pts[:, 2], s_path), lane_start, np.array(on_bridge))
     exit_index = marks[len(lanes) - 1]
     end_index = marks[len(lanes)] if len(lanes) < len(marks) else len(points) - int(
         RUN_OUT_M / PATH_STEP_M) - 1
     return tuple(lanes), table, float(s_path[exit_index]), float(s_path[end_index])
 
 
-def path_table(x, y, heading, s, width, speed_limit, curv, lane_start) -> np.ndarray:
-    """A path table (`step.PATH_X` ... `step.PATH_SIN`) from its columns, one value per sample
-    (arrays or scalars): positions [m], heading [rad], arc length [m], lane width [m], speed
-    limit [m/s], curvature [1/m], lane start [m]; the heading's cosine and sine are added (with
-    `math.cos`, `math.sin`: the same values the compiled step would compute)."""
+def path_table(x, y, heading, s, width, speed_limit, curv, lane_start, bridge=0.0
+               ) -> np.ndarray:
+    """A path table (`step.PATH_X` ... `step.PATH_BRIDGE`) from its columns, one value per
+    sample (arrays or scalars): positions [m], heading [rad], arc length [m], lane width [m],
+    speed limit [m/s], curvature [1/m], lane start [m], 1 on a bridge's samples; the heading's
+    cosine and sine are added (with `math.cos`, `math.sin`: the same values the compiled step
+    would compute)."""
     columns = np.broadcast_arrays(*(np.asarray(c, dtype=np.float64) for c in (
-        x, y, heading, s, width, speed_limit, curv, lane_start)))
+        x, y, heading, s, width, speed_limit, curv, lane_start, bridge)))
     cos = np.array([math.cos(h) for h in columns[2]])
     sin = np.array([math.sin(h) for h in columns[2]])
-    table = np.column_stack([*columns, cos, sin])
+    table = np.column_stack([*columns[:8], cos, sin, columns[8]])
     assert table.shape[1] == PATH_COLUMNS
     return table
 

@@ -94,10 +94,11 @@ ROLE_COLUMNS = 6
 # Columns of a path table (`route.Route.table`): one row per sample along a route: position [m],
 # heading [rad], arc length [m], lane width [m], speed limit [m/s] (inf for none), curvature
 # [1/m], arc length where the sample's lane begins on the path [m]; the heading's cosine and
-# sine (the step rotates into every sample's frame, for every car: stored, not recomputed).
+# sine (the step rotates into every sample's frame, for every car: stored, not recomputed); 1 on
+# a bridge between two lanes that do not join (`route.sample`: the path lies off both), else 0.
 (PATH_X, PATH_Y, PATH_HEADING, PATH_S, PATH_WIDTH, PATH_SPEED_LIMIT, PATH_CURVATURE,
- PATH_LANE_START, PATH_COS, PATH_SIN) = range(10)
-PATH_COLUMNS = 10
+ PATH_LANE_START, PATH_COS, PATH_SIN, PATH_BRIDGE) = range(11)
+PATH_COLUMNS = 11
 PATH_SEARCH_BACK, PATH_SEARCH_AHEAD = 10, 40
 """The ego's nearest path sample is searched this many samples behind and ahead of the last."""
 
@@ -1556,8 +1557,10 @@ def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp, h_e=np
     path ahead (slower than `standing_mps`, from a footprint behind the ego's centre to as far
     beyond the last sample j_end as their field, `field_reach` at the ego's `speed_bound`,
     reaches back onto it): the smallest, in steps of `PASS_OFFSET_STEP_M`, that keeps
-    the ego's side `edge_margin_m` inside its lane (where the edge barrier starts; where a
-    route's lanes join, the path's samples lie up to a metre off either lane) and leaves each
+    the ego's side `pass_edge_margin_m` inside its lane (at `edge_margin_m`, where the edge
+    barrier starts; negative, the default, beyond its edge; where a route's lanes join, the
+    path's samples lie up to a metre off either lane: `route_step` waits for the next lane)
+    and leaves each
     of them `pass_clearance_m` of gap across (footprints as `footprint_extents` in the path's
     frame), `PASS_TRACKING_M` more where one does; with `pass_turned_offset` and the path's
     heading at the ego h_e [rad] given, first both to the ego's footprint turned as it is
@@ -1582,7 +1585,7 @@ def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp, h_e=np
         if s_i + extent_s >= s_lo and s_i - extent_s <= s_hi:
             cars[n, 0], cars[n, 1] = d_i, extent_d
             n += 1
-    room = (path[j_e, PATH_WIDTH] - fp.width_m) / 2 - rp.edge_margin_m
+    room = (path[j_e, PATH_WIDTH] - fp.width_m) / 2 - cp.pass_edge_margin_m
     steps = int(max(room, 0.0) / PASS_OFFSET_STEP_M + 1e-9)
     turned = turned_extent(obs, h_e, fp) if cp.pass_turned_offset and not math.isnan(
         h_e) else 0.0
@@ -1818,7 +1821,15 @@ def route_step(obs, path, config, state, field, road, controller):
     st.accel_mps2 = accel
     # passing, the edge barrier starts PASS_TRACKING_M beyond the offset's reach: its gain,
     # meant for speed, swings the heading at the pass speed, and the tail with it
-    edge = path[j_e, PATH_WIDTH] / 2 + (PASS_TRACKING_M if d_off != 0.0 else 0.0)
+    edge = path[j_e, PATH_WIDTH] / 2
+    if d_off != 0.0:  # and no closer to the ego's side than the edge margin
+        edge = max(edge, abs(d_off) + fp.width_m / 2 + rp.edge_margin_m) + PASS_TRACKING_M
+    if path[j_e, PATH_BRIDGE] > 0.0:
+        # a bridge lies off both lanes it joins: an offset beyond the lane's own room
+        # (`pass_edge_margin_m` < `edge_margin_m`) waits until the ego is on the next lane
+        # (the barrier stays where the offset put it: moved in, it swung the ego across)
+        lane_room = max((path[j_e, PATH_WIDTH] - fp.width_m) / 2 - rp.edge_margin_m, 0.0)
+        d_off = min(max(d_off, -lane_room), lane_room)
     steer_speed = max(speed, MIN_STEER_SPEED_MPS)
     s_ahead = s_e + steer_speed * cp.tau_pursuit_s
     if cp.route_standing_steer and speed < MIN_STEER_SPEED_MPS:

@@ -194,6 +194,22 @@ def test_a_wreck_beside_the_path_is_passed_slowly_within_the_lane(shape, across_
     assert not metrics_off.crashed and past_off < -5.0
 
 
+@pytest.mark.parametrize("shape", SHAPES)
+@pytest.mark.parametrize("across_m", [1.6, -1.6])
+def test_a_wreck_further_into_the_lane_is_passed_over_its_edge_when_allowed(shape, across_m):
+    """A wreck 1.6 m off the exit road's centre overlaps an ego on the centre by 0.4 m: with the
+    ego's side kept 0.5 m inside the lane (`controller.pass_edge_margin_m` = 0.5) there is no
+    room to pass, and the ego stops short of it. With the default, the side up to 0.5 m beyond
+    the lane's edge, it passes at about 1 m across (the bridge from the ring to the exit road
+    crossed within the lane first), at the pass speed, on the road, touching nothing."""
+    inside = Params().with_overrides({"controller.pass_edge_margin_m": 0.5})
+    metrics, _, _, past = drive_past_a_wreck(shape, across_m, inside)
+    assert not metrics.crashed and past < -5.0
+    metrics, lowest, widest, past = drive_past_a_wreck(shape, across_m)
+    assert not metrics.crashed and not metrics.offroad
+    assert 2.0 < lowest < 2.7 and 0.8 < widest < 1.3 and past > 10.0
+
+
 def test_a_roundabout_episode_ends_before_its_exit_road_does():
     """Past the end of roundabout-v0's exit road (('nxs', 'nxr', 0), 127.5 m, which the network
     does not continue) a car is off the road: an ego 30 m before that end at 9 m/s, coasting,

@@ -163,6 +163,26 @@ def test_path_tables_carry_each_headings_cosine_and_sine(planned):
         assert (c, s) == (math.cos(h), math.sin(h))
 
 
+def test_bridge_samples_are_marked_and_lie_off_the_lanes_they_join(planned):
+    """roundabout-v0's entry and exit join the ring a few metres off the lanes' ends: the path
+    bridges them (`PATH_BRIDGE` 1), and there it lies off the lanes it joins; every other
+    sample lies on its lane's centre line. intersection-v0's lanes join end to end: no bridge."""
+    env_id, core, rt = planned
+    bridge = rt.table[:, step.PATH_BRIDGE]
+    assert set(np.unique(bridge)) <= {0.0, 1.0}
+    if env_id == "intersection-v0":
+        assert not bridge.any()
+        return
+    network = core.road.network
+    lanes = [network.get_lane(index) for index in rt.lanes]
+    route_rows = rt.table[rt.table[:, step.PATH_S] < rt.end_s_m]  # not the run-out beyond
+    off = [min(abs(lane.local_coordinates(row[[step.PATH_X, step.PATH_Y]])[1]) for lane in lanes)
+           for row in route_rows]
+    on_bridge = bridge[:len(off)] > 0
+    assert on_bridge.sum() >= 10 and max(np.array(off)[on_bridge]) > 0.5
+    assert max(np.array(off)[~on_bridge]) < 1e-6
+
+
 def straight_path(length_m=60.0, step_m=1.0):
     """A path table along +x from the origin, 4 m wide, no speed limit, straight."""
     s = np.arange(int(length_m / step_m) + 1) * step_m
@@ -403,8 +423,11 @@ def standing_car_obs(cars, ego_v=0.0):
     return np.array(rows)
 
 
-def pass_records(pass_speed_mps=2.5):
-    params = Params().with_overrides({"controller.pass_speed_mps": pass_speed_mps})
+def pass_records(pass_speed_mps=2.5, edge_margin_m=0.5):
+    """The road and controller records with the pass speed and the side's margin inside the
+    lane's edge (0.5 m: within the lane; the default, -0.5 m, lets it 0.5 m over the line)."""
+    params = Params().with_overrides({"controller.pass_speed_mps": pass_speed_mps,
+                                      "controller.pass_edge_margin_m": edge_margin_m})
     return params.road.record[0], params.controller.record[0]
 
 
@@ -419,14 +442,31 @@ def pass_records(pass_speed_mps=2.5):
     ([(-8.0, 2.1, 0.0)], 0.0),     # behind the ego, clear of it
 ], ids=["left", "right", "tight", "no-room", "both-sides", "moving", "clear", "behind"])
 def test_the_pass_offset_is_the_smallest_that_leaves_the_clearance(cars, offset):
-    """A 4 m lane leaves a 2 m ego 0.5 m of offset either side with the edge margin; a parallel
-    car's footprint reaches 2 m across from its centre to the ego's (both 2 m wide)."""
+    """A 4 m lane leaves a 2 m ego 0.5 m of offset either side with its side 0.5 m inside the
+    edge (`pass_edge_margin_m` = 0.5); a parallel car's footprint reaches 2 m across from its
+    centre to the ego's (both 2 m wide)."""
     path = straight_path()
     for pass_speed, expected in ((2.5, offset), (0.0, 0.0)):
         rp, cp = pass_records(pass_speed)
         d = step.pass_offset(standing_car_obs(cars), path, 0, 30, 0.0, 0.0, np.zeros(len(path)),
                              SHAPE_CODES["focal-relative"], FP, rp, cp)
         assert d == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("across_m, offset", [
+    (1.95, -0.6),  # 0.5 m of gap (clearance + tracking) now within reach
+    (1.5, -1.0),   # the "no-room" wreck within the lane: 0.5 m of gap at -1.0
+    (1.0, -1.5),   # the side 0.5 m over the line: 0.5 m of gap
+    (0.85, -1.5),  # 0.5 m would take -1.65 m: 0.35 m (the clearance alone) at the room's end
+    (0.7, 0.0),    # 0.3 m would take -1.6 m, beyond the room: none
+])
+def test_over_the_line_the_pass_offset_reaches_one_more_metre(across_m, offset):
+    """With the default `pass_edge_margin_m` (-0.5 m) the ego's side may go 0.5 m beyond the
+    lane's edge: 1.5 m of offset in a 4 m lane, in the same tiers of gap."""
+    rp, cp = Params().road.record[0], Params().controller.record[0]
+    d = step.pass_offset(standing_car_obs([(20.0, across_m, 0.0)]), straight_path(), 0, 30, 0.0,
+                         0.0, np.zeros(61), SHAPE_CODES["focal-relative"], FP, rp, cp)
+    assert d == pytest.approx(offset)
 
 
 @pytest.mark.parametrize("turned_offset, offset", [(True, -0.5), (False, -0.4)])
@@ -436,7 +476,8 @@ def test_the_pass_offset_leaves_its_gap_to_the_turned_footprint(turned_offset, o
     (-0.5 m: 0.6 m aligned) rather than 0.5 m to the aligned one (-0.4 m)."""
     obs = standing_car_obs([(20.0, 2.1, 0.0)])
     obs[0, 5:7] = math.cos(0.1), math.sin(0.1)
-    params = Params().with_overrides({"controller.pass_turned_offset": turned_offset})
+    params = Params().with_overrides({"controller.pass_turned_offset": turned_offset,
+                                      "controller.pass_edge_margin_m": 0.5})
     d = step.pass_offset(obs, straight_path(), 0, 30, 0.0, 0.0, np.zeros(61),
                          SHAPE_CODES["focal-relative"], FP, params.road.record[0],
                          params.controller.record[0], 0.0)
