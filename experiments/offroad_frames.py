@@ -4,6 +4,7 @@ width), and whether `metrics.on_road` (the `offroad` column's test) holds the eg
 
     python experiments/offroad_frames.py [--env racetrack-v0] [--controller focal-relative]
                                          [--seed 1001] [--set KEY=VALUE ...]
+                                         [--env-set KEY=VALUE ...]
 """
 
 import argparse
@@ -11,6 +12,7 @@ import sys
 
 from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
+from apf_highway.highway import check_env_config
 from apf_highway.metrics import on_road
 from apf_highway.params import Params
 
@@ -42,13 +44,17 @@ def main() -> int:
     parser.add_argument("--controller", default="focal-relative", help=", ".join(CONTROLLERS))
     parser.add_argument("--seed", type=int, default=1001)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a highway-env config key (duration=25)")
     args = parser.parse_args()
     try:
-        overrides = dict(item.split("=", 1) for item in args.set if "=" in item)
-        if len(overrides) != len(args.set):
-            raise UsageError(f"--set takes KEY=VALUE, got {args.set}")
+        overrides, env_config = (dict(item.split("=", 1) for item in items if "=" in item)
+                                 for items in (args.set, args.env_set))
+        if len(overrides) != len(args.set) or len(env_config) != len(args.env_set):
+            raise UsageError(f"--set and --env-set take KEY=VALUE, got {args.set + args.env_set}")
         spec = EpisodeSpec(args.env, args.controller, args.seed,
-                           params=Params().with_overrides(overrides))
+                           params=Params().with_overrides(overrides),
+                           env_config=check_env_config(args.env, env_config))
         lines = offroad_frames(spec)
     except UsageError as exc:
         print(f"offroad_frames: {exc}", file=sys.stderr)
