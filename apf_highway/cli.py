@@ -47,17 +47,29 @@ def _set_pairs(items: list[str] | None) -> dict[str, str]:
     return pairs
 
 
-def cmd_episode(args) -> int:
-    from apf_highway.episode import EpisodeSpec, run_episode
+def episode_spec(env: str, controller: str, seed: int, set_items: list[str] | None = None,
+                 env_set_items: list[str] | None = None, density: float | None = None,
+                 stock_sim: bool = False):
+    """The `EpisodeSpec` a command line names: `--set` items (`section.key=value`, one value
+    each) and `--env-set` items (highway-env config keys), every name and value checked
+    (UsageError, one line). Used by `apf-highway episode` and the experiments' scripts."""
+    from apf_highway.episode import EpisodeSpec
     from apf_highway.params import Params
 
-    overrides = _set_pairs(args.set)
+    overrides = _set_pairs(set_items)
     if any("," in v for v in overrides.values()):
         raise UsageError("episode takes one value per --set key; sweeps belong to bench")
-    spec = EpisodeSpec(args.env, args.controller, args.seed, args.density,
-                       Params().with_overrides(overrides), _env_pairs(args.env_set),
-                       args.stock_sim)
+    spec = EpisodeSpec(env, controller, seed, density, Params().with_overrides(overrides),
+                       _env_pairs(env_set_items), stock_sim)
     _check_episode_names(spec)
+    return spec
+
+
+def cmd_episode(args) -> int:
+    from apf_highway.episode import run_episode
+
+    spec = episode_spec(args.env, args.controller, args.seed, args.set, args.env_set,
+                        args.density, args.stock_sim)
     if args.video:
         from apf_highway.video import check_video_path, record_episode
 
@@ -68,7 +80,7 @@ def cmd_episode(args) -> int:
         metrics = run_episode(spec).to_dict()
     if args.json:
         print(json.dumps({"env": spec.env, "controller": spec.controller, "seed": spec.seed,
-                          "density": spec.density, "params": overrides, **metrics}))
+                          "density": spec.density, "params": _set_pairs(args.set), **metrics}))
     else:
         print(f"{spec.controller} on {spec.env}, seed {spec.seed}"
               + (f", density {spec.density:g}" if spec.density else ""))

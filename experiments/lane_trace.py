@@ -9,9 +9,9 @@ the episode arrived, crashed or left the road.
 import argparse
 import sys
 
+from apf_highway.cli import episode_spec
 from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
-from apf_highway.params import Params
 
 
 def lane_entries(spec: EpisodeSpec) -> tuple[list[tuple], object]:
@@ -40,11 +40,7 @@ def main() -> int:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     try:
-        overrides = dict(item.split("=", 1) for item in args.set if "=" in item)
-        if len(overrides) != len(args.set):
-            raise UsageError(f"--set takes KEY=VALUE, got {args.set}")
-        spec = EpisodeSpec(args.env, args.controller, args.seed,
-                           params=Params().with_overrides(overrides))
+        spec = episode_spec(args.env, args.controller, args.seed, args.set)
         entries, metrics = lane_entries(spec)
     except UsageError as exc:
         print(f"lane_trace: {exc}", file=sys.stderr)

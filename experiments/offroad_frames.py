@@ -10,11 +10,10 @@ width), and whether `metrics.on_road` (the `offroad` column's test) holds the eg
 import argparse
 import sys
 
+from apf_highway.cli import episode_spec
 from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
-from apf_highway.highway import check_env_config
 from apf_highway.metrics import on_road
-from apf_highway.params import Params
 
 
 def offroad_frames(spec: EpisodeSpec) -> list[str]:
@@ -48,13 +47,7 @@ def main() -> int:
                         help="a highway-env config key (duration=25)")
     args = parser.parse_args()
     try:
-        overrides, env_config = (dict(item.split("=", 1) for item in items if "=" in item)
-                                 for items in (args.set, args.env_set))
-        if len(overrides) != len(args.set) or len(env_config) != len(args.env_set):
-            raise UsageError(f"--set and --env-set take KEY=VALUE, got {args.set + args.env_set}")
-        spec = EpisodeSpec(args.env, args.controller, args.seed,
-                           params=Params().with_overrides(overrides),
-                           env_config=check_env_config(args.env, env_config))
+        spec = episode_spec(args.env, args.controller, args.seed, args.set, args.env_set)
         lines = offroad_frames(spec)
     except UsageError as exc:
         print(f"offroad_frames: {exc}", file=sys.stderr)

@@ -13,11 +13,10 @@ import sys
 
 import numpy as np
 
-from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
+from apf_highway.cli import episode_spec
+from apf_highway.episode import CONTROLLERS, run_episode
 from apf_highway.errors import UsageError
 from apf_highway.fields import SHAPES
-from apf_highway.highway import check_env_config
-from apf_highway.params import Params
 
 ROUTE_ENVS = ("roundabout-v0", "intersection-v0")
 """The envs whose ego drives a route (a destination: `route.plan`)."""
@@ -65,13 +64,7 @@ def main() -> int:
         if args.controller not in SHAPES:
             raise UsageError(f"--controller {args.controller!r} drives no route; valid: "
                              f"{', '.join(c for c in CONTROLLERS if c in SHAPES)}")
-        overrides, env_config = (dict(item.split("=", 1) for item in items if "=" in item)
-                                 for items in (args.set, args.env_set))
-        if len(overrides) != len(args.set) or len(env_config) != len(args.env_set):
-            raise UsageError(f"--set and --env-set take KEY=VALUE, got {args.set + args.env_set}")
-        spec = EpisodeSpec(args.env, args.controller, args.seed,
-                           params=Params().with_overrides(overrides),
-                           env_config=check_env_config(args.env, env_config))
+        spec = episode_spec(args.env, args.controller, args.seed, args.set, args.env_set)
         metrics = run_episode(spec, on_frame=on_frame)
     except UsageError as exc:
         print(f"route_trace: {exc}", file=sys.stderr)

@@ -27,7 +27,7 @@ def test_a_short_roundabout_episode_is_traced_frame_by_frame(monkeypatch, capsys
 @pytest.mark.parametrize("args, message", [
     (["--env", "highway-v0"], "has no route"),
     (["--controller", "idm-mobil"], "drives no route"),
-    (["--set", "speed"], "take KEY=VALUE"),
+    (["--set", "speed"], "is not key=value"),
 ])
 def test_bad_input_gets_one_line_and_exit_2(monkeypatch, capsys, args, message):
     code, _, err = _trace(monkeypatch, capsys, *args)
