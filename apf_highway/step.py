@@ -1552,6 +1552,13 @@ def turned_extent(obs, h_e, fp):
 
 
 @_jit
+def side_room(path, j, margin_m, fp):
+    """How far across [m] the ego's centre may move off the path at sample j keeping its side
+    margin_m [m] inside the lane's edge (negative margin: beyond it); negative for none."""
+    return (path[j, PATH_WIDTH] - fp.width_m) / 2 - margin_m
+
+
+@_jit
 def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp, h_e=np.nan):
     """The offset across the path [m] at which the ego passes the cars that stand beside its
     path ahead (slower than `standing_mps`, from a footprint behind the ego's centre to as far
@@ -1585,7 +1592,7 @@ def pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp, h_e=np
         if s_i + extent_s >= s_lo and s_i - extent_s <= s_hi:
             cars[n, 0], cars[n, 1] = d_i, extent_d
             n += 1
-    room = (path[j_e, PATH_WIDTH] - fp.width_m) / 2 - cp.pass_edge_margin_m
+    room = side_room(path, j_e, cp.pass_edge_margin_m, fp)
     steps = int(max(room, 0.0) / PASS_OFFSET_STEP_M + 1e-9)
     turned = turned_extent(obs, h_e, fp) if cp.pass_turned_offset and not math.isnan(
         h_e) else 0.0
@@ -1828,7 +1835,7 @@ def route_step(obs, path, config, state, field, road, controller):
         # a bridge lies off both lanes it joins: an offset beyond the lane's own room
         # (`pass_edge_margin_m` < `edge_margin_m`) waits until the ego is on the next lane
         # (the barrier stays where the offset put it: moved in, it swung the ego across)
-        lane_room = max((path[j_e, PATH_WIDTH] - fp.width_m) / 2 - rp.edge_margin_m, 0.0)
+        lane_room = max(side_room(path, j_e, rp.edge_margin_m, fp), 0.0)
         d_off = min(max(d_off, -lane_room), lane_room)
     steer_speed = max(speed, MIN_STEER_SPEED_MPS)
     s_ahead = s_e + steer_speed * cp.tau_pursuit_s
