@@ -53,6 +53,9 @@ MIN_ROOM_M = 0.1
 LEADER_MOVING_ON_MPS = 1.0
 """On a route, a leader moving on along the path faster than this is followed through a hold
 line, not held short of [m/s]."""
+BOUND_MARGIN_M = 1e-3
+"""`surely_outside` claims a field does not cover a point only this far beyond its bound [m]
+(the rounding of `crossing_eta` is many orders smaller)."""
 PASS_OFFSET_STEP_M = 0.1
 """The offsets across the path tried for a pass beside standing cars are this far apart [m]."""
 PASS_TRACKING_M = 0.2
@@ -1444,13 +1447,33 @@ def field_reach(shape, speed_bound, buffer_s, fp):
 
 
 @_jit
-def geometry_reach(geo, buffer_s, fp):
-    """A centre distance [m] beyond which a field of geometry `geo` (`one_geometry`) is 1 or
-    more (`crossing_eta`): `field_reach` for the one relative velocity the geometry has. A gap
-    vector inside a focal ellipse lies within a (1 + e) of the focus (a >= b: `Params` checks
-    d_safe_m >= b_m), inside a centred one within max(a, b) (`reach_beyond` adds the rest)."""
-    _, _, a, b, e, _, focal = geo
-    return reach_beyond(a * (1.0 + e) if focal else max(a, b), buffer_s, fp)
+def surely_outside(rs, rd, geo, buffer_s, fp):
+    """Whether `crossing_eta` at centre offset (rs, rd) [m] is 1 or more whatever the car's
+    heading, by a bound without its trigonometry: a footprint reaches at most its half-diagonal
+    R along any direction, so a gap vector inside the field needs a centre offset within 2 R
+    (plus `BOUND_MARGIN_M`) of the field's box along its axis u (a focal ellipse from -a (1 - e)
+    to a (1 + e) about its focus and b across, a centred one a and b) or of the buffer's box in
+    the ego's frame (buffer_s along, buffer_d_m across, beyond the footprints' extents, each at
+    most the car's half length or half width plus R)."""
+    ux, uy, a, b, e, _, focal = geo
+    diagonal = math.hypot(fp.length_m, fp.width_m) / 2  # R
+    both = 2.0 * diagonal + BOUND_MARGIN_M
+    ru, rn = rs * ux + rd * uy, -rs * uy + rd * ux
+    behind, ahead = (a * (1.0 - e), a * (1.0 + e)) if focal else (a, a)
+    if abs(rn) < b + both and -behind - both < ru < ahead + both:
+        return False
+    if fp.buffer_s_m > 0 and fp.buffer_d_m > 0:
+        return not (abs(rs) < buffer_s + fp.length_m / 2 + diagonal + BOUND_MARGIN_M and abs(
+            rd) < fp.buffer_d_m + fp.width_m / 2 + diagonal + BOUND_MARGIN_M)
+    return True
+
+
+@_jit
+def covers(rs, rd, obs_heading, geo, buffer_s, fp):
+    """Whether a car's field covers centre offset (rs, rd) [m]: `crossing_eta` < 1 (same
+    arguments), its trigonometry skipped where the field `surely_outside` cannot."""
+    return not surely_outside(rs, rd, geo, buffer_s, fp) and crossing_eta(
+        rs, rd, obs_heading, geo, buffer_s, fp) < 1.0
 
 
 @_jit
@@ -1501,35 +1524,67 @@ def clear_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
     dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
     if dx * ovx + dy * ovy >= t_s * (ovx * ovx + ovy * ovy):
         return False  # not past its closest approach to the sample by then
-    return eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp) >= 1.0
+    return not covers_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp)
+
+
+@_jit
+def field_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
+    """`crossing_eta`'s arguments before `fp` for the field at path sample j of a car at
+    (ox, oy) [m] moving at (ovx, ovy) [m/s] in a straight line, where it will be at t_s [s],
+    against the ego as it will be then: at that sample, at v_mps [m/s] along the path, its
+    minimum buffer grown with that speed."""
+    px, py = ox + ovx * t_s, oy + ovy * t_s
+    rs, rd, vs, vd = in_frame(px, py, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
+                              path[j, PATH_COS], path[j, PATH_SIN])
+    geo = one_geometry(shape, vs, vd, v_mps, 0.0, fp)
+    return rs, rd, o_heading - path[j, PATH_HEADING], geo, min_buffer_s(v_mps, fp)
 
 
 @_jit
 def eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
-    """The field (`crossing_eta`) at path sample j of a car at (ox, oy) [m] moving at (ovx, ovy)
-    [m/s] in a straight line, where it will be at t_s [s], against the ego as it will be then:
-    at that sample, at v_mps [m/s] along the path, its minimum buffer grown with that speed."""
-    px, py = ox + ovx * t_s, oy + ovy * t_s
-    h = path[j, PATH_HEADING]
-    rs, rd, vs, vd = in_frame(px, py, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
-                              path[j, PATH_COS], path[j, PATH_SIN])
-    geo = one_geometry(shape, vs, vd, v_mps, 0.0, fp)
-    return crossing_eta(rs, rd, o_heading - h, geo, min_buffer_s(v_mps, fp), fp)
+    """The field's eta [-] of `field_by_then` (same arguments)."""
+    rs, rd, heading, geo, buffer_s = field_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s,
+                                                   v_mps, shape, fp)
+    return crossing_eta(rs, rd, heading, geo, buffer_s, fp)
+
+
+@_jit
+def covers_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
+    """Whether the field of `field_by_then` (same arguments) covers the sample (`covers`)."""
+    rs, rd, heading, geo, buffer_s = field_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s,
+                                                   v_mps, shape, fp)
+    return covers(rs, rd, heading, geo, buffer_s, fp)
+
+
+@_jit
+def path_frame_field(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
+    """`crossing_eta`'s arguments before `fp` for the field of a car that stands at (s_o, d_o)
+    [m] in the path's own frame (arc length along, offset across), heading `rel_heading` [rad]
+    off the path, at the path sample at arc length s_j [m], against the ego there at v_mps
+    [m/s] along the path, its minimum buffer grown with that speed. The straight frame of a
+    sample on a curve is wrong for such a car: the ego at that sample does not go on along its
+    tangent, so a car beside the curve ahead lies on the tangent's line; in the path's frame
+    its offset is the clearance the ego will have. Its velocity is taken as 0: a crashed car's
+    decays towards 0 without reaching it, and its direction would turn the field's axis, along
+    which the footprints are taken off."""
+    geo = one_geometry(shape, 0.0, 0.0, v_mps, 0.0, fp)
+    return s_j - s_o, -d_o, rel_heading, geo, min_buffer_s(v_mps, fp)
 
 
 @_jit
 def path_frame_eta(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
-    """The field (`crossing_eta`) of a car that stands at (s_o, d_o) [m] in the path's own frame
-    (arc length along, offset across), heading `rel_heading` [rad] off the path, at the path
-    sample at arc length s_j [m], against the ego there at v_mps [m/s] along the path, its
-    minimum buffer grown with that speed. The straight frame of a sample on a curve is wrong
-    for such a car: the ego at that sample does not go on along its tangent, so a car beside
-    the curve ahead lies on the tangent's line; in the path's frame its offset is the clearance
-    the ego will have. Its velocity is taken as 0: a crashed car's decays towards 0 without
-    reaching it, and its direction would turn the field's axis, along which the footprints are
-    taken off."""
-    geo = one_geometry(shape, 0.0, 0.0, v_mps, 0.0, fp)
-    return crossing_eta(s_j - s_o, -d_o, rel_heading, geo, min_buffer_s(v_mps, fp), fp)
+    """The field's eta [-] of `path_frame_field` (same arguments)."""
+    rs, rd, heading, geo, buffer_s = path_frame_field(s_o, d_o, rel_heading, s_j, v_mps, shape,
+                                                      fp)
+    return crossing_eta(rs, rd, heading, geo, buffer_s, fp)
+
+
+@_jit
+def path_frame_covers(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
+    """Whether the field of `path_frame_field` (same arguments) covers the sample (`covers`)."""
+    rs, rd, heading, geo, buffer_s = path_frame_field(s_o, d_o, rel_heading, s_j, v_mps, shape,
+                                                      fp)
+    return covers(rs, rd, heading, geo, buffer_s, fp)
 
 
 @_jit
@@ -1702,9 +1757,9 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
                 rs, rd = path[j, PATH_S] - s_i, d_i - d_off
                 if rs * rs + rd * rd > far * far:
                     continue  # beyond the farthest point any of its fields could reach
-                if path_frame_eta(s_i, rd, rel_heading, path[j, PATH_S], v_s, shape,
-                                  fp) >= 1.0 and (not then or path_frame_eta(
-                        s_i, rd, rel_heading, path[j, PATH_S], v_at[j], shape, fp) >= 1.0):
+                if not path_frame_covers(s_i, rd, rel_heading, path[j, PATH_S], v_s, shape,
+                                         fp) and not (then and path_frame_covers(
+                        s_i, rd, rel_heading, path[j, PATH_S], v_at[j], shape, fp)):
                     continue  # not covered now, nor by the ego at its speed then
                 if cp.pass_speed_mps > 0.0 and abs(d_i - pass_profile(
                         d_e, d_off, beside_s, rp, cp)) - beside_d - (
@@ -1729,11 +1784,9 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
                 rs, rd, vs, vd = in_frame(qx, qy, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
                                           path[j, PATH_COS], path[j, PATH_SIN])
                 geo = one_geometry(shape, vs, vd, v_s, 0.0, fp)
-                if not then and rs * rs + rd * rd > geometry_reach(geo, buffer_s, fp) ** 2:
-                    continue  # beyond the farthest point of this field (as crossing_eta >= 1)
-                if crossing_eta(rs, rd, o_heading - h, geo, buffer_s, fp) >= 1.0:
-                    if not then or eta_by_then(qx, qy, ovx, ovy, o_heading, path, j, t_at[j],
-                                               v_at[j], shape, fp) >= 1.0:
+                if not covers(rs, rd, o_heading - h, geo, buffer_s, fp):
+                    if not then or not covers_by_then(qx, qy, ovx, ovy, o_heading, path, j,
+                                                      t_at[j], v_at[j], shape, fp):
                         continue  # not covered now, nor where the car will be by then
                 elif t_at[j] > 0.0 and not leader and clear_by_then(
                         qx, qy, ovx, ovy, o_heading, path, j, t_at[j], v_at[j], shape, fp):

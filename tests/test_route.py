@@ -119,19 +119,41 @@ def test_intersection_spawns_at_its_own_rate():
        v_ego=st.floats(0, 30), beyond=st.floats(0.0, 50.0))
 def test_no_field_reaches_past_its_reach(shape, angle, heading, vx, vy, v_ego, beyond):
     """The route step skips path samples farther from a car than `field_reach` (for any
-    relative speed up to a bound), and then than `geometry_reach` of the field the car has
-    there, which is never farther: beyond either the field is 1 or more whatever the direction,
+    relative speed up to a bound): beyond it the field is 1 or more whatever the direction,
     the car's heading and the relative velocity."""
     buffer_s = FP["buffer_s_m"] + FP["buffer_headway_s"] * v_ego
     geo = step.one_geometry(shape, vx, vy, v_ego, 0.0, FP)
-    bound = step.field_reach(shape, math.hypot(vx, vy) + v_ego, buffer_s, FP)
-    tight = step.geometry_reach(geo, buffer_s, FP)
-    assert tight <= bound + 1e-9
-    for reach in (bound, tight):
-        distance = reach + beyond + 1e-6
-        eta = step.crossing_eta(distance * math.cos(angle), distance * math.sin(angle), heading,
-                                geo, buffer_s, FP)
+    distance = step.field_reach(shape, math.hypot(vx, vy) + v_ego, buffer_s, FP) + beyond + 1e-6
+    eta = step.crossing_eta(distance * math.cos(angle), distance * math.sin(angle), heading,
+                            geo, buffer_s, FP)
+    assert eta >= 1.0
+
+
+@settings(max_examples=2000, deadline=None)
+@given(shape=st.sampled_from(range(4)), rs=st.floats(-80, 80), rd=st.floats(-40, 40),
+       heading=st.floats(-math.pi, math.pi), vx=st.floats(-30, 30), vy=st.floats(-30, 30),
+       v_ego=st.floats(0, 30))
+def test_covers_is_the_fields_own_test(shape, rs, rd, heading, vx, vy, v_ego):
+    """The route step asks `covers` instead of `crossing_eta` < 1; where `surely_outside`
+    skips the trigonometry the field is indeed 1 or more, so the two always agree."""
+    buffer_s = step.min_buffer_s(v_ego, FP)
+    geo = step.one_geometry(shape, vx, vy, v_ego, 0.0, FP)
+    eta = step.crossing_eta(rs, rd, heading, geo, buffer_s, FP)
+    if step.surely_outside(rs, rd, geo, buffer_s, FP):
         assert eta >= 1.0
+    assert step.covers(rs, rd, heading, geo, buffer_s, FP) == (eta < 1.0)
+
+
+def test_the_bound_skips_points_beside_a_thin_field():
+    """`surely_outside` skips what a focal ellipse cannot reach across its axis: a car crossing
+    at 9 m/s, a path point 10 m beside its line of travel, 15 m on (inside the ellipse's
+    length, 2 a = 33 m), is skipped; on its line, 15 m ahead, it is not, and the field covers
+    it."""
+    geo = step.one_geometry(step.FOCAL_RELATIVE, 0.0, 9.0, 0.0, 0.0, FP)  # axis along +d
+    buffer_s = step.min_buffer_s(0.0, FP)
+    assert step.surely_outside(10.0, 15.0, geo, buffer_s, FP)
+    assert not step.surely_outside(0.0, 15.0, geo, buffer_s, FP)
+    assert step.covers(0.0, 15.0, math.pi / 2, geo, buffer_s, FP)
 
 
 @settings(max_examples=400, deadline=None)
