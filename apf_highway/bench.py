@@ -361,7 +361,7 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
         progress = Progress(len(todo), stream=_Null() if quiet else sys.stderr)
         t0 = time.monotonic()
         failed = 0
-        runner = _run_ray if backend == "ray" else _run_local
+        runner = _run_ray if backend == "ray" else run_local
         for key, metrics, error in runner(todo, workers, ray_address):
             store.record(key, metrics, error)
             failed += error is not None
@@ -401,7 +401,10 @@ once the episode in flight is stored, rather than at whatever line the signal la
 may be inside numba's compiler or an sqlite write."""
 
 
-def _run_local(todo: list, workers: int, _address) -> Iterable:
+def run_local(todo: list, workers: int, _address=None) -> Iterable:
+    """Run (key, `EpisodeSpec`) items in a pool of `workers` local processes (in this one for 1),
+    yielding (key, metrics, error) as each finishes; interrupted, the pool's processes stop at
+    once (the ones finished are yielded already). `_address` keeps the Ray runner's signature."""
     workers = min(workers, len(todo))  # never more processes than episodes
     if workers <= 1:
         yield from map(_run_one, todo)

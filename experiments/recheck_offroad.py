@@ -19,7 +19,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from apf_highway.bench import _run_local, spec_from_row
+from apf_highway.bench import run_local, spec_from_row
 from apf_highway.errors import UsageError
 from apf_highway.exports import (
     EPISODE_COLUMNS,
@@ -59,7 +59,7 @@ def rerun_flagged(rows: list[dict], workers: int) -> dict[int, object]:
     """Row number -> the rerun's `EpisodeMetrics`, for every row flagged off the road."""
     todo = [(i, spec_from_row(row)) for i, row in enumerate(rows) if row["offroad"] == "1"]
     rerun = {}
-    for i, metrics, error in _run_local(todo, workers, None):
+    for i, metrics, error in run_local(todo, workers):
         if error is not None:
             raise RuntimeError(f"row {i} ({rows[i]['env']}, {rows[i]['controller']}, seed "
                                f"{rows[i]['seed']}) failed: {error}")
