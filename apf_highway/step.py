@@ -1524,15 +1524,16 @@ def clear_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
     dx, dy = path[j, PATH_X] - ox, path[j, PATH_Y] - oy
     if dx * ovx + dy * ovy >= t_s * (ovx * ovx + ovy * ovy):
         return False  # not past its closest approach to the sample by then
-    return not covers_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp)
+    return not covers(*field_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape,
+                                     fp), fp)
 
 
 @_jit
 def field_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
-    """`crossing_eta`'s arguments before `fp` for the field at path sample j of a car at
-    (ox, oy) [m] moving at (ovx, ovy) [m/s] in a straight line, where it will be at t_s [s],
-    against the ego as it will be then: at that sample, at v_mps [m/s] along the path, its
-    minimum buffer grown with that speed."""
+    """`crossing_eta`'s (and `covers`') arguments before `fp` for the field at path sample j of
+    a car at (ox, oy) [m] moving at (ovx, ovy) [m/s] in a straight line, where it will be at
+    t_s [s], against the ego as it will be then: at that sample, at v_mps [m/s] along the path,
+    its minimum buffer grown with that speed."""
     px, py = ox + ovx * t_s, oy + ovy * t_s
     rs, rd, vs, vd = in_frame(px, py, ovx, ovy, path[j, PATH_X], path[j, PATH_Y],
                               path[j, PATH_COS], path[j, PATH_SIN])
@@ -1543,30 +1544,21 @@ def field_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
 @_jit
 def eta_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
     """The field's eta [-] of `field_by_then` (same arguments)."""
-    rs, rd, heading, geo, buffer_s = field_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s,
-                                                   v_mps, shape, fp)
-    return crossing_eta(rs, rd, heading, geo, buffer_s, fp)
-
-
-@_jit
-def covers_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape, fp):
-    """Whether the field of `field_by_then` (same arguments) covers the sample (`covers`)."""
-    rs, rd, heading, geo, buffer_s = field_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s,
-                                                   v_mps, shape, fp)
-    return covers(rs, rd, heading, geo, buffer_s, fp)
+    return crossing_eta(*field_by_then(ox, oy, ovx, ovy, o_heading, path, j, t_s, v_mps, shape,
+                                       fp), fp)
 
 
 @_jit
 def path_frame_field(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
-    """`crossing_eta`'s arguments before `fp` for the field of a car that stands at (s_o, d_o)
-    [m] in the path's own frame (arc length along, offset across), heading `rel_heading` [rad]
-    off the path, at the path sample at arc length s_j [m], against the ego there at v_mps
-    [m/s] along the path, its minimum buffer grown with that speed. The straight frame of a
-    sample on a curve is wrong for such a car: the ego at that sample does not go on along its
-    tangent, so a car beside the curve ahead lies on the tangent's line; in the path's frame
-    its offset is the clearance the ego will have. Its velocity is taken as 0: a crashed car's
-    decays towards 0 without reaching it, and its direction would turn the field's axis, along
-    which the footprints are taken off."""
+    """`crossing_eta`'s (and `covers`') arguments before `fp` for the field of a car that stands
+    at (s_o, d_o) [m] in the path's own frame (arc length along, offset across), heading
+    `rel_heading` [rad] off the path, at the path sample at arc length s_j [m], against the ego
+    there at v_mps [m/s] along the path, its minimum buffer grown with that speed. The straight
+    frame of a sample on a curve is wrong for such a car: the ego at that sample does not go on
+    along its tangent, so a car beside the curve ahead lies on the tangent's line; in the
+    path's frame its offset is the clearance the ego will have. Its velocity is taken as 0: a
+    crashed car's decays towards 0 without reaching it, and its direction would turn the
+    field's axis, along which the footprints are taken off."""
     geo = one_geometry(shape, 0.0, 0.0, v_mps, 0.0, fp)
     return s_j - s_o, -d_o, rel_heading, geo, min_buffer_s(v_mps, fp)
 
@@ -1574,17 +1566,7 @@ def path_frame_field(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
 @_jit
 def path_frame_eta(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
     """The field's eta [-] of `path_frame_field` (same arguments)."""
-    rs, rd, heading, geo, buffer_s = path_frame_field(s_o, d_o, rel_heading, s_j, v_mps, shape,
-                                                      fp)
-    return crossing_eta(rs, rd, heading, geo, buffer_s, fp)
-
-
-@_jit
-def path_frame_covers(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
-    """Whether the field of `path_frame_field` (same arguments) covers the sample (`covers`)."""
-    rs, rd, heading, geo, buffer_s = path_frame_field(s_o, d_o, rel_heading, s_j, v_mps, shape,
-                                                      fp)
-    return covers(rs, rd, heading, geo, buffer_s, fp)
+    return crossing_eta(*path_frame_field(s_o, d_o, rel_heading, s_j, v_mps, shape, fp), fp)
 
 
 @_jit
@@ -1757,9 +1739,10 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
                 rs, rd = path[j, PATH_S] - s_i, d_i - d_off
                 if rs * rs + rd * rd > far * far:
                     continue  # beyond the farthest point any of its fields could reach
-                if not path_frame_covers(s_i, rd, rel_heading, path[j, PATH_S], v_s, shape,
-                                         fp) and not (then and path_frame_covers(
-                        s_i, rd, rel_heading, path[j, PATH_S], v_at[j], shape, fp)):
+                if not covers(*path_frame_field(s_i, rd, rel_heading, path[j, PATH_S], v_s,
+                                                shape, fp), fp) and not (then and covers(
+                        *path_frame_field(s_i, rd, rel_heading, path[j, PATH_S], v_at[j], shape,
+                                          fp), fp)):
                     continue  # not covered now, nor by the ego at its speed then
                 if cp.pass_speed_mps > 0.0 and abs(d_i - pass_profile(
                         d_e, d_off, beside_s, rp, cp)) - beside_d - (
@@ -1785,8 +1768,9 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
                                           path[j, PATH_COS], path[j, PATH_SIN])
                 geo = one_geometry(shape, vs, vd, v_s, 0.0, fp)
                 if not covers(rs, rd, o_heading - h, geo, buffer_s, fp):
-                    if not then or not covers_by_then(qx, qy, ovx, ovy, o_heading, path, j,
-                                                      t_at[j], v_at[j], shape, fp):
+                    if not then or not covers(*field_by_then(
+                            qx, qy, ovx, ovy, o_heading, path, j, t_at[j], v_at[j], shape, fp),
+                                              fp):
                         continue  # not covered now, nor where the car will be by then
                 elif t_at[j] > 0.0 and not leader and clear_by_then(
                         qx, qy, ovx, ovy, o_heading, path, j, t_at[j], v_at[j], shape, fp):
