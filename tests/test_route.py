@@ -144,6 +144,26 @@ def test_covers_is_the_fields_own_test(shape, rs, rd, heading, vx, vy, v_ego):
     assert step.covers(rs, rd, heading, geo, buffer_s, FP) == (eta < 1.0)
 
 
+@settings(max_examples=1000, deadline=None)
+@given(shape=st.sampled_from(range(4)), along=st.floats(-1.0, 1.0), side=st.sampled_from([-1, 1]),
+       beyond=st.floats(1e-6, 0.01), heading=st.floats(-math.pi, math.pi), vx=st.floats(-30, 30),
+       vy=st.floats(-30, 30), v_ego=st.floats(0, 30))
+def test_just_beside_the_bound_the_field_is_not_inside(shape, along, side, beyond, heading, vx,
+                                                        vy, v_ego):
+    """Where `surely_outside` is tightest: a point just across its bound from the field's axis
+    (within a centimetre), anywhere along the field's length, with the buffer off (else its box
+    would contain it): the field there is 1 or more, whatever the car's heading."""
+    fp = Params().with_overrides({"field.buffer_s_m": 0.0}).field.record[0]
+    geo = step.one_geometry(shape, vx, vy, v_ego, 0.0, fp)
+    ux, uy, a, b, e, _, focal = geo
+    both = math.hypot(fp["length_m"], fp["width_m"]) + step.BOUND_MARGIN_M
+    ru = along * (a * (1.0 + e) if focal else a)
+    rn = side * (b + both + beyond)
+    rs, rd = ru * ux - rn * uy, ru * uy + rn * ux
+    assert step.surely_outside(rs, rd, geo, 4.0, fp)
+    assert step.crossing_eta(rs, rd, heading, geo, 4.0, fp) >= 1.0
+
+
 def test_the_bound_skips_points_beside_a_thin_field():
     """`surely_outside` skips what a focal ellipse cannot reach across its axis: a car crossing
     at 9 m/s, a path point 10 m beside its line of travel, 15 m on (inside the ellipse's
