@@ -65,6 +65,19 @@ def episode_spec(env: str, controller: str, seed: int, set_items: list[str] | No
     return spec
 
 
+def episode_arguments(parser, env: str, seed: int | None, controllers: str) -> None:
+    """The arguments of an episode-style script's command line, for `episode_spec`: --env
+    (default `env`), --controller (focal-relative; `controllers` lists the valid ones in the
+    help), --seed (default `seed`; none when None), --set and --env-set (each repeatable)."""
+    parser.add_argument("--env", default=env)
+    parser.add_argument("--controller", default="focal-relative", help=controllers)
+    if seed is not None:
+        parser.add_argument("--seed", type=int, default=seed)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a highway-env config key (duration=25)")
+
+
 def cmd_episode(args) -> int:
     from apf_highway.episode import run_episode
 

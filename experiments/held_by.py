@@ -7,7 +7,8 @@ counted by its highway-env lane and by why: its field *now* (the hold stays with
 lanes of the holders.
 
     python experiments/held_by.py [--env intersection-v0] [--controller focal-relative]
-        [--seeds 0:10] [--every 0.5] [--standing 0.3] [--env-set duration=25]
+        [--seeds 0:10] [--every 0.5] [--standing 0.3] [--set KEY=VALUE ...]
+        [--env-set KEY=VALUE ...]  (no --env-set: duration=25)
 """
 
 import argparse
@@ -18,9 +19,11 @@ import numpy as np
 
 from apf_highway import step
 from apf_highway.bench import parse_seeds
-from apf_highway.cli import episode_spec
+from apf_highway.cli import episode_arguments, episode_spec
 from apf_highway.episode import run_episode
 from apf_highway.errors import UsageError
+from apf_highway.fields import SHAPES
+from apf_highway.route import ROUTE_ENVS
 
 
 def holding_cars(driver, obs: np.ndarray, core) -> list[tuple[str, bool]]:
@@ -71,19 +74,20 @@ def held_frames(spec, every_s: float, standing_mps: float) -> list[list[tuple[st
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="intersection-v0")
-    parser.add_argument("--controller", default="focal-relative")
+    episode_arguments(parser, "intersection-v0", None, ", ".join(SHAPES))
     parser.add_argument("--seeds", default="0:10")
     parser.add_argument("--every", type=float, default=0.5, help="sampling period [s]")
     parser.add_argument("--standing", type=float, default=0.3, help="standing below [m/s]")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    parser.add_argument("--env-set", action="append", default=None, metavar="KEY=VALUE",
-                        help="a highway-env config key (default duration=25)")
     args = parser.parse_args()
     frames: list[list[tuple[str, bool]]] = []
     try:
         if args.every <= 0.0:
             raise UsageError(f"--every {args.every:g} must be positive")
+        if args.env not in ROUTE_ENVS:
+            raise UsageError(f"--env {args.env!r} has no route; valid: {', '.join(ROUTE_ENVS)}")
+        if args.controller not in SHAPES:
+            raise UsageError(f"--controller {args.controller!r} drives no route; valid: "
+                             f"{', '.join(SHAPES)}")
         for seed in parse_seeds(args.seeds):
             spec = episode_spec(args.env, args.controller, seed, args.set,
                                 args.env_set or ["duration=25"])

@@ -3,13 +3,13 @@ with the time [s], x [m] and speed [m/s] there and that lane's speed limit [m/s]
 the episode arrived, crashed or left the road.
 
     python experiments/lane_trace.py [--env exit-v0] [--controller focal-relative] [--seed 0]
-                                     [--set KEY=VALUE ...]
+                                     [--set KEY=VALUE ...] [--env-set KEY=VALUE ...]
 """
 
 import argparse
 import sys
 
-from apf_highway.cli import episode_spec
+from apf_highway.cli import episode_arguments, episode_spec
 from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
 
@@ -34,13 +34,10 @@ def lane_entries(spec: EpisodeSpec) -> tuple[list[tuple], object]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="exit-v0")
-    parser.add_argument("--controller", default="focal-relative", help=", ".join(CONTROLLERS))
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    episode_arguments(parser, "exit-v0", 0, ", ".join(CONTROLLERS))
     args = parser.parse_args()
     try:
-        spec = episode_spec(args.env, args.controller, args.seed, args.set)
+        spec = episode_spec(args.env, args.controller, args.seed, args.set, args.env_set)
         entries, metrics = lane_entries(spec)
     except UsageError as exc:
         print(f"lane_trace: {exc}", file=sys.stderr)

@@ -10,7 +10,7 @@ width), and whether `metrics.on_road` (the `offroad` column's test) holds the eg
 import argparse
 import sys
 
-from apf_highway.cli import episode_spec
+from apf_highway.cli import episode_arguments, episode_spec
 from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
 from apf_highway.metrics import on_road
@@ -39,12 +39,7 @@ def offroad_frames(spec: EpisodeSpec) -> list[str]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="racetrack-v0")
-    parser.add_argument("--controller", default="focal-relative", help=", ".join(CONTROLLERS))
-    parser.add_argument("--seed", type=int, default=1001)
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    parser.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
-                        help="a highway-env config key (duration=25)")
+    episode_arguments(parser, "racetrack-v0", 1001, ", ".join(CONTROLLERS))
     args = parser.parse_args()
     try:
         spec = episode_spec(args.env, args.controller, args.seed, args.set, args.env_set)

@@ -13,13 +13,11 @@ import sys
 
 import numpy as np
 
-from apf_highway.cli import episode_spec
+from apf_highway.cli import episode_arguments, episode_spec
 from apf_highway.episode import CONTROLLERS, run_episode
 from apf_highway.errors import UsageError
 from apf_highway.fields import SHAPES
-
-ROUTE_ENVS = ("roundabout-v0", "intersection-v0")
-"""The envs whose ego drives a route (a destination: `route.plan`)."""
+from apf_highway.route import ROUTE_ENVS
 
 
 def frame_line(core, driver, cars: int) -> str:
@@ -41,15 +39,10 @@ def frame_line(core, driver, cars: int) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="roundabout-v0")
-    parser.add_argument("--controller", default="focal-relative", help=", ".join(SHAPES))
-    parser.add_argument("--seed", type=int, default=1015)
+    episode_arguments(parser, "roundabout-v0", 1015, ", ".join(SHAPES))
     parser.add_argument("--from", dest="t_from", type=float, default=0.0, help="first time [s]")
     parser.add_argument("--to", dest="t_to", type=float, default=1e9, help="last time [s]")
     parser.add_argument("--cars", type=int, default=2, help="nearest cars shown")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    parser.add_argument("--env-set", action="append", default=[], metavar="KEY=VALUE",
-                        help="a highway-env config key (duration=25)")
     args = parser.parse_args()
     lines: list[str] = []
 
