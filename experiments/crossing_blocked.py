@@ -27,24 +27,37 @@ from apf_highway.errors import UsageError
 AHEAD_M = 40.0
 
 
+def alone_needs(driver, obs: np.ndarray, controller=None) -> list[tuple[int, float]]:
+    """(row of `obs`, braking need [m/s^2] < 0) of each car that alone holds the route ego at
+    observation `obs` (`step.conflicts` with that car only), with the driver's controller
+    record or `controller` (a `ControllerParams.record` array) instead."""
+    path = driver.route.table
+    fp, rp = (getattr(driver.params, k).record[0] for k in ("field", "road"))
+    cp = (driver.params.controller.record if controller is None else controller)[0]
+    shape, dt = int(driver.config["shape"][0]), float(driver.config["dt_s"][0])
+    j_e, s_e, d_e, h_e, v_s, v_d, j_end, _, t_at, v_at = step.route_plan(obs, path, -1, dt, fp,
+                                                                      rp, cp)
+    d_off = step.pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp, h_e)
+    held = []
+    for i in range(1, obs.shape[0]):
+        if step.is_present(obs, i):
+            need = step.conflicts(obs[[0, i]].copy(), path, j_e, j_end, s_e, v_s, v_d, h_e,
+                                  t_at, v_at, shape, fp, rp, cp, d_e, d_off)[1]
+            if need < 0.0:
+                held.append((i, need))
+    return held
+
+
 def holders(driver, obs: np.ndarray) -> list[str]:
     """The cars that alone hold the ego on its path at observation `obs`, one line each."""
     path = driver.route.table
     fp, rp, cp = (getattr(driver.params, k).record.view(np.recarray)[0]
                   for k in ("field", "road", "controller"))
     shape, dt = int(driver.config["shape"][0]), float(driver.config["dt_s"][0])
-    j_e, s_e, d_e, h_e, v_s, v_d, j_end, _, t_at, v_at = step.route_plan(obs, path, -1, dt, fp,
-                                                                      rp, cp)
+    j_e, s_e, _, h_e, v_s, _, j_end, _, _, v_at = step.route_plan(obs, path, -1, dt, fp, rp, cp)
     d_off = step.pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cp, h_e)
     lines = []
-    for i in range(1, obs.shape[0]):
-        if not step.is_present(obs, i):
-            continue
-        _, need, _, nearest, _ = step.conflicts(obs[[0, i]].copy(), path, j_e, j_end, s_e, v_s,
-                                                v_d, h_e, t_at, v_at, shape, fp, rp, cp, d_e,
-                                                d_off)
-        if need >= 0.0:
-            continue
+    for i, _ in alone_needs(driver, obs):
         ox, oy = obs[i, 1] + obs[0, 1], obs[i, 2] + obs[0, 2]
         speed = math.hypot(obs[i, 3] + obs[0, 3], obs[i, 4] + obs[0, 4])
         j_i, s_i, d_i = step.path_coords(ox, oy, path, -1)

@@ -16,8 +16,8 @@ import collections
 import sys
 
 import numpy as np
+from crossing_blocked import alone_needs
 
-from apf_highway import step
 from apf_highway.bench import parse_seeds
 from apf_highway.cli import episode_arguments, episode_spec
 from apf_highway.episode import run_episode
@@ -28,28 +28,16 @@ from apf_highway.route import ROUTE_ENVS
 
 def holding_cars(driver, obs: np.ndarray, core) -> list[tuple[str, bool]]:
     """(highway-env lane 'from-to', holds without the prediction) of each car that alone holds
-    the ego at observation `obs`."""
-    path = driver.route.table
-    fp, rp = (getattr(driver.params, k).record[0] for k in ("field", "road"))
+    the ego at observation `obs` (`crossing_blocked.alone_needs`)."""
     without = driver.params.controller.record.copy()
     without["conflict_predict"] = False
-    cps = (driver.params.controller.record[0], without[0])
-    shape, dt = int(driver.config["shape"][0]), float(driver.config["dt_s"][0])
-    j_e, s_e, d_e, h_e, v_s, v_d, j_end, _, t_at, v_at = step.route_plan(obs, path, -1, dt, fp,
-                                                                      rp, cps[0])
-    d_off = step.pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, shape, fp, rp, cps[0], h_e)
+    by_now = {i for i, _ in alone_needs(driver, obs, without)}
     others = [v for v in core.road.vehicles if v is not core.vehicle]
     held = []
-    for i in range(1, obs.shape[0]):
-        if not step.is_present(obs, i):
-            continue
-        needs = [step.conflicts(obs[[0, i]].copy(), path, j_e, j_end, s_e, v_s, v_d, h_e, t_at,
-                                v_at, shape, fp, rp, cp, d_e, d_off)[1] for cp in cps]
-        if needs[0] >= 0.0:
-            continue
+    for i, _ in alone_needs(driver, obs):
         x, y = obs[i, 1] + obs[0, 1], obs[i, 2] + obs[0, 2]
         car = min(others, key=lambda v: (v.position[0] - x) ** 2 + (v.position[1] - y) ** 2)
-        held.append((f"{car.lane_index[0]}-{car.lane_index[1]}", needs[1] < 0.0))
+        held.append((f"{car.lane_index[0]}-{car.lane_index[1]}", i in by_now))
     return held
 
 
