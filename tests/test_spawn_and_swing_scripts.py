@@ -1,6 +1,6 @@
-"""experiments/spawn_gaps.py, slow_lane_change.py, overspeed.py and lane_trace.py: bad input
-exits 2 with one line; spawn_gaps judges a seed as the hindsight replay does; overspeed's table;
-lane_trace's entries."""
+"""experiments/spawn_gaps.py, slow_lane_change.py, overspeed.py, lane_trace.py and
+two_way_room.py: bad input exits 2 with one line; spawn_gaps judges a seed as the hindsight
+replay does; overspeed's table; lane_trace's entries; two_way_room's room on a test seed."""
 
 import sys
 
@@ -72,3 +72,20 @@ def test_lane_trace_lists_each_lane_the_ego_enters():
     assert entries[0][0] == 0.0 and entries[0][1] == ("0", "1", 0)
     assert all(a[1] != b[1] and a[0] < b[0] for a, b in zip(entries, entries[1:], strict=False))
     assert len(entries) >= 2 and metrics.steps > 10
+
+
+@pytest.mark.episode
+def test_two_way_room_is_refused_bad_input_and_judges_a_seed(monkeypatch, capsys):
+    """two_way_room: an unknown controller exits 2 with one line; on a test seed the gain an
+    overtake needs covers the gap to the car ahead and both car lengths, and the time it needs
+    at the limit is that gain over the speed difference."""
+    script = load("two_way_room")
+    monkeypatch.setattr(sys, "argv", ["two_way_room.py", "--controller", "nope"])
+    assert script.main() == 2
+    err = capsys.readouterr().err
+    assert "unknown controller" in err and err.count("\n") == 1
+    r = script.room("idm-mobil", 2000)
+    assert r is not None and r["gain_m"] >= r["gap_m"] + 10.0
+    assert 0.0 < r["car_mps"] < r["limit_mps"]
+    assert r["needed_s"] == pytest.approx(r["gain_m"] / (r["limit_mps"] - r["car_mps"]))
+    assert 0.0 < r["clear_s"] < 40.0 and r["left_s"] == pytest.approx(40.0 - r["clear_s"], abs=0.2)
