@@ -42,14 +42,14 @@ def room(controller: str, seed: int) -> dict | None:
     core = seen["core"]
     ego, cars = core.vehicle, [v for v in core.road.vehicles if v is not core.vehicle]
     oncoming = [v for v in cars if recording.spawn[id(v)][0][:2] != recording.spawn[id(ego)][0][:2]]
-    ahead_of = [v for v in cars if v not in oncoming]
+    same_way = [v for v in cars if v not in oncoming]
     for t_clear, where in recording.track:  # noqa: B007 (the frame it stops at)
         ego_x = where[id(ego)][0]
         if all(where[id(v)][0] < ego_x for v in oncoming):
             break
     else:
         return None
-    ahead = [v for v in ahead_of if where[id(v)][0] > ego_x]
+    ahead = [v for v in same_way if where[id(v)][0] > ego_x]
     if not ahead:
         return None
     car = min(ahead, key=lambda v: where[id(v)][0])
