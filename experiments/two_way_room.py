@@ -10,8 +10,8 @@ end:
 - the time that gain takes at the lane's speed limit against the car's mean speed over the rest
   of the episode, beside the time left.
 
-Seeds whose episode overtook are skipped (the car ahead then is another). Prints a line per
-seed, then how many have the time.
+Seeds whose episode overtook (the car ahead then is another) or crashed, or whose oncoming cars
+never passed the ego, are skipped. Prints a line per seed, then how many have the time.
 
     python experiments/two_way_room.py [--seeds 1000:1100] [--controller focal-relative]
 """
