@@ -1007,6 +1007,270 @@ def goal_plan_speed(scene, lane, nb, v_max, fp, cp):
                               next_leave_at(roles, k, cp), fp, cp)
 
 
+SEARCH_DT_S = 0.5
+"""The goal search's frame (`goal_search`) [s]."""
+SEARCH_DV_MPS = 1.5
+"""The goal search's speed step [m/s]: a step a frame is 3 m/s^2, the default a_max. Its
+position step is SEARCH_DV_MPS x SEARCH_DT_S (0.75 m), so that every speed of the grid moves the
+ego a whole number of cells a frame (no rounding)."""
+SEARCH_SLACK_FRAMES = 2
+"""The goal search's first move is the one that reaches most goal-lane cells this many frames
+after the goal lane is first reached: the way with most room, not the narrowest."""
+SEARCH_MAX_CELLS = 4000
+"""The goal search looks at most this many position steps ahead (3 km)."""
+_SEARCH_START = 6
+"""The label of the search's start cell (`goal_search`); labels 0-5 are first moves."""
+
+
+@_jit
+def _search_label(accel_steps, change):
+    """The label of a first move of `goal_search`: `accel_steps` (-1, 0, +1 speed steps) and
+    whether it starts a change (0 / 1)."""
+    return change * 3 + accel_steps + 1
+
+
+@_jit
+def _search_rank(label):
+    """Which of two first moves that reach the goal lane at the same frame `goal_search` keeps
+    (the lower rank): a change before staying; a change at the speed it has, then faster,
+    then slower; staying, faster, then at the speed it has, then slower."""
+    change, accel_steps = label // 3, label % 3 - 1
+    if change == 1:
+        return 0 if accel_steps == 0 else (1 if accel_steps > 0 else 2)
+    return 3 if accel_steps > 0 else (4 if accel_steps == 0 else 5)
+
+
+@_jit
+def predicted_cars(obs_sd, obs_v, lanes_d, lane_width, frames, fp):
+    """The observed cars predicted over `frames` search frames: (in_lanes (n, m) booleans: car i
+    overlaps the search's lane m, centred at lanes_d[m] (`in_lane`); s (frames + 1, n): its arc
+    length at each frame [m]). Each car holds its speed, but never closes to less than a car's
+    length and 2 m (or the bumper gap it has, if less) behind the car ahead of it in a lane
+    they share: a rough IDM, whose cars follow their leader."""
+    n, m_lanes = obs_sd.shape[0], lanes_d.shape[0]
+    in_lanes = np.zeros((n, m_lanes), dtype=np.bool_)
+    for i in range(n):
+        for m in range(m_lanes):
+            in_lanes[i, m] = in_lane(obs_sd[i, 1], lanes_d[m], lane_width, fp)
+    s = np.empty((frames + 1, n))
+    order = np.argsort(-obs_sd[:, 0])  # the front car first: its leader is predicted already
+    for a in range(n):
+        i = order[a]
+        for f in range(frames + 1):
+            s[f, i] = obs_sd[i, 0] + obs_v[i, 0] * f * SEARCH_DT_S
+        for b in range(a):  # the nearest car ahead in each lane it is in
+            lead = order[b]
+            shares = False
+            for m in range(m_lanes):
+                shares = shares or (in_lanes[i, m] and in_lanes[lead, m])
+            if not shares or obs_sd[lead, 0] <= obs_sd[i, 0]:
+                continue
+            nearer = False
+            for c in range(b + 1, a):
+                other = order[c]
+                for m in range(m_lanes):
+                    nearer = nearer or (in_lanes[i, m] and in_lanes[lead, m]
+                                        and in_lanes[other, m] and obs_sd[other, 0] > obs_sd[i, 0])
+            if nearer:
+                continue
+            keep = min(obs_sd[lead, 0] - obs_sd[i, 0], fp.length_m + 2.0)
+            for f in range(frames + 1):
+                s[f, i] = min(s[f, i], s[f, lead] - keep)
+    return in_lanes, s
+
+
+@_jit
+def _block(mask, s_ego, lo_m, hi_m, dx):
+    """Clear the cells of `mask` whose position s_ego + index x dx [m] lies in (lo_m, hi_m)."""
+    first = max(int(math.floor((lo_m - s_ego) / dx)) + 1, 0)
+    last = min(int(math.ceil((hi_m - s_ego) / dx)) - 1, mask.shape[0] - 1)
+    for x in range(first, last + 1):
+        mask[x] = False
+
+
+@_jit
+def goal_search(s_ego, v_ego, lanes_d, caps, goal_from_m, goal_to_m, obs_sd, obs_v, lane_width,
+                fp, cp):
+    """A way into the goal lane through the predicted traffic: (found, whether its first move
+    starts a change now, the speed that move reaches [m/s], the frame at which the goal lane is
+    first reached).
+
+    A reachability search, frame by frame (`SEARCH_DT_S`), over a grid of the ego's position
+    (s_ego on, `SEARCH_DV_MPS` x `SEARCH_DT_S` apart) and speed (`SEARCH_DV_MPS` apart, up to
+    caps[m] in lane m, braking only above it; a change within both lanes' caps), in each lane
+    of the way (lanes_d: their centres, the ego's first, the goal lane's last) and each frame
+    of a change between two of them (`goal_search_change_s`, rounded up to frames, at least 2,
+    in both lanes; counted in the new lane from its middle frame). Each frame the speed may
+    change by one step (about a_max) either way. The cars (`predicted_cars`) must leave the ego
+    `safe_gap_min_m` + `goal_search_front_s` x its speed ahead of it in its lane (and not
+    overlap it behind), and in both lanes of a change that gap ahead and behind, plus
+    `goal_search_margin_m`, plus `safe_gap_rear_s` x the speed of the car behind. The goal lane
+    is there from goal_from_m to goal_to_m [m]. Searched for `goal_search_horizon_s`; of the
+    first moves, the one that reaches the most goal-lane cells `SEARCH_SLACK_FRAMES` after the
+    goal lane is first reached (of equal counts, `_search_rank`'s)."""
+    dt, dv = SEARCH_DT_S, SEARCH_DV_MPS
+    dx = dv * dt
+    frames = int(cp.goal_search_horizon_s / dt + 1e-9)
+    goal_m = lanes_d.shape[0] - 1
+    nx = min(int(math.ceil((goal_to_m - s_ego) / dx)) + 1, SEARCH_MAX_CELLS)
+    if goal_m < 1 or frames < 1 or nx < 2:
+        return False, False, 0.0, 0
+    n = max(int(math.ceil(cp.goal_search_change_s / dt - 1e-9)), 2)
+    middle = (n - 1) // 2
+    cap = np.empty(goal_m + 1, dtype=np.int64)
+    for m in range(goal_m + 1):
+        cap[m] = int(math.floor(caps[m] / dv + 1e-9))
+    v0 = min(max(int(round(v_ego / dv)), 0), 2 * SEARCH_MAX_CELLS)
+    nv = max(cap.max(), v0) + 1
+    layers = goal_m + 1 + goal_m * (n - 1)  # each lane, then each change's frames
+    in_lanes, s_cars = predicted_cars(obs_sd, obs_v, lanes_d, lane_width, frames, fp)
+    cur = np.full((layers, nv, nx), -1, dtype=np.int8)
+    nxt = np.full((layers, nv, nx), -1, dtype=np.int8)
+    lo = np.full(layers, nx, dtype=np.int64)
+    hi = np.full(layers, -1, dtype=np.int64)
+    new_lo, new_hi = lo.copy(), hi.copy()
+    cur[0, v0, 0], lo[0], hi[0] = _SEARCH_START, 0, 0
+    keep = np.empty((goal_m + 1, nx), dtype=np.bool_)
+    change = np.empty((goal_m + 1, nx), dtype=np.bool_)
+    room = np.empty((goal_m + 1, nx))  # the bumper gap to the car ahead [m]
+    asked = np.empty(nv)  # the gap asked ahead in a lane at each speed [m]
+    length, gap = fp.length_m, cp.safe_gap_min_m
+    for v in range(nv):
+        asked[v] = gap + cp.goal_search_front_s * v * dv
+    counts = np.zeros(6, dtype=np.int64)  # goal-lane cells reached by each first move
+    first = -1  # the frame the goal lane is first reached
+    margin = cp.goal_search_margin_m
+    for f in range(1, frames + 1):
+        keep[:, :], change[:, :], room[:, :] = True, True, np.inf
+        for i in range(obs_sd.shape[0]):
+            sc = s_cars[f, i]
+            for m in range(goal_m + 1):
+                if in_lanes[i, m]:
+                    _block(keep[m], s_ego, sc - length, sc + length, dx)
+                    _block(change[m], s_ego, sc - length - gap - margin,
+                           sc + length + gap + margin + cp.safe_gap_rear_s * max(obs_v[i, 0], 0.0),
+                           dx)
+                    for x in range(min(int(math.ceil((sc - s_ego) / dx)), nx)):
+                        room[m, x] = min(room[m, x], sc - length - s_ego - x * dx)
+        for x in range(nx):  # the goal lane is there between goal_from and goal_to only
+            s = s_ego + x * dx
+            if s < goal_from_m or s > goal_to_m:
+                keep[goal_m, x], change[goal_m, x] = False, False
+        nxt[:, :, :] = -1
+        new_lo[:], new_hi[:] = nx, -1
+        for layer in range(layers):
+            if hi[layer] < lo[layer]:
+                continue
+            if layer <= goal_m:
+                m, j = layer, -1
+            else:
+                m, j = (layer - goal_m - 1) // (n - 1), (layer - goal_m - 1) % (n - 1)
+            for v in range(nv):
+                for x in range(lo[layer], hi[layer] + 1):
+                    label = cur[layer, v, x]
+                    if label < 0:
+                        continue
+                    for a in range(-1, 2):
+                        v2 = v + a
+                        x2 = x + v2
+                        if v2 < 0 or v2 >= nv or x2 >= nx:
+                            continue
+                        if j < 0:  # in lane m: stay, or start a change
+                            if keep[m, x2] and room[m, x2] >= asked[v2] and (
+                                    v2 <= cap[m] or a < 0):
+                                _search_write(nxt, new_lo, new_hi, m, v2, x2, _search_label(a, 0)
+                                              if label == _SEARCH_START else label)
+                            if m < goal_m and change[m, x2] and change[m + 1, x2] and (
+                                    v2 <= min(cap[m], cap[m + 1]) or a < 0):
+                                _search_write(nxt, new_lo, new_hi, goal_m + 1 + m * (n - 1),
+                                              v2, x2, _search_label(a, 1)
+                                              if label == _SEARCH_START else label)
+                        elif v2 <= min(cap[m], cap[m + 1]) or a < 0:  # a change under way
+                            if j + 1 < n - 1:
+                                if change[m, x2] and change[m + 1, x2]:
+                                    _search_write(nxt, new_lo, new_hi, layer + 1, v2, x2, label)
+                            elif keep[m + 1, x2] and room[m + 1, x2] >= asked[v2]:
+                                _search_write(nxt, new_lo, new_hi, m + 1, v2, x2, label)
+        cur, nxt = nxt, cur
+        lo, new_lo = new_lo, lo
+        hi, new_hi = new_hi, hi
+        for layer in range(layers):
+            arrived = layer == goal_m or (
+                layer > goal_m and (layer - goal_m - 1) // (n - 1) == goal_m - 1
+                and (layer - goal_m - 1) % (n - 1) >= middle)
+            if not arrived or hi[layer] < lo[layer]:
+                continue
+            for v in range(nv):
+                for x in range(lo[layer], hi[layer] + 1):
+                    if cur[layer, v, x] >= 0:
+                        counts[cur[layer, v, x]] += 1
+        if first < 0 and counts.sum() > 0:
+            first = f
+        if first >= 0 and f >= min(first + SEARCH_SLACK_FRAMES, frames):
+            best = -1
+            for label in range(6):
+                if counts[label] > 0 and (best < 0 or counts[label] > counts[best] or (
+                        counts[label] == counts[best]
+                        and _search_rank(label) < _search_rank(best))):
+                    best = label
+            return True, best // 3 == 1, (v0 + best % 3 - 1) * dv, first
+    return False, False, 0.0, 0
+
+
+@_jit
+def _search_write(labels, lo, hi, layer, v, x, label):
+    """Mark cell (layer, v, x) of `goal_search`'s next frame reached by first move `label`
+    (keeping the better ranked of two, `_search_rank`)."""
+    old = labels[layer, v, x]
+    if old < 0 or _search_rank(label) < _search_rank(old):
+        labels[layer, v, x] = label
+    lo[layer] = min(lo[layer], x)
+    hi[layer] = max(hi[layer], x)
+
+
+@_jit
+def goal_search_lane(st, scene, nb, fp, cp):
+    """With `goal_search_horizon_s`, on the way to a goal lane and no change under way: the lane
+    to drive in and the speed to line up at [m/s], `goal_search`'s first move (the lanes beyond
+    the ego's road, exit-v0's exit lane, beside its last, as wide). A change starts when that
+    move starts one and the change is safe as an urgent one (`lane_checks` committed, with
+    `goal_b_safe_mps2`, after `goal_cooldown_s`). (NO_LANE, NaN) when the search is off or
+    finds no way: then `select_lane` decides."""
+    roles, current, k = scene.lane_roles, scene.current, scene.lane_d.shape[0]
+    s_ego, v_ego = scene.ego_sd[0], scene.ego_v[0]
+    changing = 0 <= st.target < k and st.target != current
+    if cp.goal_search_horizon_s <= 0 or not cp.lane_change or changing or not has_goal(
+            roles, current, s_ego) or roles[current, ROLE_GOAL_CHANGES] == 0:
+        return NO_LANE, np.nan
+    changes = int(roles[current, ROLE_GOAL_CHANGES])
+    direction = 1 if changes > 0 else -1
+    if k < 2 and not 0 <= current + changes < k:
+        return NO_LANE, np.nan
+    lanes_d, caps = np.empty(abs(changes) + 1), np.empty(abs(changes) + 1)
+    for m in range(lanes_d.shape[0]):
+        lane = current + m * direction
+        limit = roles[lane, ROLE_SPEED_LIMIT_MPS] if 0 <= lane < k else 0.0
+        caps[m] = min(cp.v_des_mps, limit) if limit > 0 else cp.v_des_mps
+        if 0 <= lane < k:
+            lanes_d[m] = scene.lane_d[lane]
+        else:  # a lane of a road further on
+            edge = k - 1 if lane >= k else 0
+            pitch = scene.lane_d[edge] - scene.lane_d[edge - 1 if lane >= k else 1]
+            lanes_d[m] = scene.lane_d[edge] + abs(lane - edge) * pitch
+    found, change_now, v_next, _ = goal_search(
+        s_ego, v_ego, lanes_d, caps, roles[current, ROLE_GOAL_START_M],
+        roles[current, ROLE_GOAL_END_M], scene.obs_sd, scene.obs_v, scene.lane_width_m, fp, cp)
+    if not found:
+        return NO_LANE, np.nan
+    st.target, st.origin = current, NO_LANE
+    side = current + direction
+    cooled = st.t_s - st.last_change_t_s >= cp.goal_cooldown_s
+    if change_now and 0 <= side < k and cooled and is_safe(
+            nb, v_ego, cp, True, cp.goal_b_safe_mps2)[side]:
+        return _change(st, current, side), v_next
+    return current, v_next
+
+
 @_jit
 def _drop_dv(shortfall_m, cp):
     """How much slower than a car the ego drops back to open `shortfall_m` [m] of gap: the
@@ -1247,16 +1511,18 @@ def control_step(scene, config, state, field, road, controller):
     nb = neighbours(ego_sd[0], lane_d, scene.obs_sd, scene.obs_v, scene.lane_width_m, fp,
                     cp.oncoming_speed_mps)
     v_max = min(cp.v_des_mps, scene.speed_limit_mps)
-    target, speed_cap = select_lane(st, current, nb, ego_v[0], v_max, lane_potential,
-                                    need < -cp.b_max_mps2, scene.lane_roles, ego_sd[0],
-                                    scene.room_ahead_m, cf.shape, fp, cp)
+    target, speed_cap = goal_search_lane(st, scene, nb, fp, cp)
+    lining_up = target >= 0
+    if not lining_up:
+        target, speed_cap = select_lane(st, current, nb, ego_v[0], v_max, lane_potential,
+                                        need < -cp.b_max_mps2, scene.lane_roles, ego_sd[0],
+                                        scene.room_ahead_m, cf.shape, fp, cp)
     if target != current:
         push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
                                       lane_d[target], fp, cp)
         if cp.target_speed_limit and scene.lane_roles[target, ROLE_SPEED_LIMIT_MPS] > 0.0:
             v_max = min(v_max, scene.lane_roles[target, ROLE_SPEED_LIMIT_MPS])
-    lining_up = False
-    if cp.goal_plan_horizon_s > 0.0 and target == current:
+    if cp.goal_plan_horizon_s > 0.0 and target == current and not lining_up:
         planned = goal_plan_speed(scene, current, nb, v_max, fp, cp)
         if not math.isnan(planned):
             lining_up = True
