@@ -182,7 +182,8 @@ def fast_road_verified() -> bool:
 
 @functools.cache
 def _env_subclass(env_id: str, fast_sim: bool) -> type:
-    """`env_id`'s class without rewards, and with `fast_road.FastRoad` after every reset and
+    """`env_id`'s class without rewards, with highway-env's IDM constants as defined at every
+    reset (`restore_idm_constants`), and with `fast_road.FastRoad` after every reset and
     `fast_observation.FastKinematicObservation` whenever the spaces are defined when
     `fast_sim`. Rewards: merge-v0 and roundabout-v0 (highway-env 1.12.1) compute theirs with
     `action in [0, 2]`, which raises for a continuous action array; no driver here uses rewards,
@@ -206,20 +207,38 @@ def _env_subclass(env_id: str, fast_sim: bool) -> type:
             return base._is_truncated(self) or _at_network_end(self.road.network, self.vehicle)
 
         members["_is_truncated"] = _is_truncated
+    def _reset(self) -> None:
+        restore_idm_constants()
+        base._reset(self)
+        if fast_sim:
+            fast_road.accelerate(self.road)
+
+    members["_reset"] = _reset
     if fast_sim:
         from apf_highway import fast_observation, fast_road
-
-        def _reset(self) -> None:
-            base._reset(self)
-            fast_road.accelerate(self.road)
 
         def define_spaces(self) -> None:
             base.define_spaces(self)
             fast_observation.accelerate(self.observation_type)
 
-        members.update(_reset=_reset, define_spaces=define_spaces)
+        members["define_spaces"] = define_spaces
     name = f"{base.__name__}NoReward{'FastSim' if fast_sim else ''}"
     return type(name, (base,), members)
+
+
+IDM_CONSTANTS = {name: getattr(IDMVehicle, name)
+                 for name in ("DISTANCE_WANTED", "COMFORT_ACC_MAX", "COMFORT_ACC_MIN")}
+"""highway-env's IDM constants as it defines them. intersection-v0 (highway-env 1.12.1,
+`IntersectionEnv._make_vehicles`) sets these three on the class at every reset, so without
+`restore_idm_constants` every env reset after it in the same process (a bench worker, the test
+suite) drives cars with a 7 m jam distance and 6 / -3 m/s^2 comfort limits."""
+
+
+def restore_idm_constants() -> None:
+    """Put `IDM_CONSTANTS` back on highway-env's IDMVehicle (intersection-v0's own reset then
+    sets its own again)."""
+    for name, value in IDM_CONSTANTS.items():
+        setattr(IDMVehicle, name, value)
 
 
 def _spawning_at_own_rate(base: type) -> dict:
