@@ -238,16 +238,16 @@ class ControllerParams(_Validated):
     goal_search_horizon_s: float = _p(
         0.0, 0.0, 60.0, doc="goal lane: each step, search the predicted traffic this far ahead "
                             "for a way into the goal lane and drive its first move "
-                            "(step.goal_search); 0 = off (the default: fewer arrivals on the "
+                            "(step.goal_search); 0 = off (the default: no more arrivals on the "
                             "tuning seeds, docs/tuning.md), the plan of goal_change_time_s [s]")
     goal_search_change_s: float = _p(
         1.5, 0.0, 10.0, doc="goal lane: the time the search gives a lane change, in both lanes "
                             "(rounded up to its 0.5 s frames) [s]")
     goal_search_front_s: float = _p(
-        0.5, 0.0, 10.0, doc="goal lane: in a lane, the search keeps safe_gap_min_m and this "
+        0.0, 0.0, 10.0, doc="goal lane: in a lane, the search keeps safe_gap_min_m and this "
                             "time gap at the ego's speed behind the car ahead [s]")
     goal_search_margin_m: float = _p(
-        2.0, 0.0, 50.0, doc="goal lane: the search asks this much more gap ahead and behind of a "
+        0.0, 0.0, 50.0, doc="goal lane: the search asks this much more gap ahead and behind of a "
                             "lane change than the change's own checks [m]")
     goal_plan_drop_mps: float = _p(
         8.0, 0.0, 100.0, doc="goal lane: the gap plan lines up at most this much slower than "

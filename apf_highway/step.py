@@ -1013,9 +1013,11 @@ SEARCH_DV_MPS = 1.5
 """The goal search's speed step [m/s]: a step a frame is 3 m/s^2, the default a_max. Its
 position step is SEARCH_DV_MPS x SEARCH_DT_S (0.75 m), so that every speed of the grid moves the
 ego a whole number of cells a frame (no rounding)."""
-SEARCH_SLACK_FRAMES = 2
+SEARCH_SLACK_FRAMES = 0
 """The goal search's first move is the one that reaches most goal-lane cells this many frames
-after the goal lane is first reached: the way with most room, not the narrowest."""
+after the goal lane is first reached (0: at that frame): of the earliest ways, the one with most
+room. (With 2, on a version before the change checks were the controller's own, 33 % of
+tuning seeds 0-29 arrived against 40 % with 0: the move chosen reached the goal lane later.)"""
 SEARCH_MAX_CELLS = 4000
 """The goal search looks at most this many position steps ahead (3 km)."""
 _SEARCH_START = 6
@@ -1040,43 +1042,69 @@ def _search_rank(label):
     return 3 if accel_steps > 0 else (4 if accel_steps == 0 else 5)
 
 
+PREDICT_SUBSTEPS = 5
+"""`predicted_cars` integrates each search frame in this many steps."""
+IDM_A_MPS2, IDM_B_MPS2, IDM_JAM_M, IDM_TIME_GAP_S, IDM_DELTA = 3.0, 5.0, 10.0, 1.5, 4.0
+"""highway-env's IDM (`IDMVehicle`): comfortable acceleration and braking [m/s^2], jam distance
+between centres [m], time gap [s], exponent of the free-road term."""
+IDM_ACC_MAX_MPS2 = 6.0
+"""highway-env's IDM cars accelerate and brake at most this hard [m/s^2]."""
+
+
 @_jit
-def predicted_cars(obs_sd, obs_v, lanes_d, lane_width, frames, fp):
-    """The observed cars predicted over `frames` search frames: (in_lanes (n, m) booleans: car i
-    overlaps the search's lane m, centred at lanes_d[m] (`in_lane`); s (frames + 1, n): its arc
-    length at each frame [m]). Each car holds its speed, but never closes to less than a car's
-    length and 2 m (or the bumper gap it has, if less) behind the car ahead of it in a lane
-    they share: a rough IDM, whose cars follow their leader."""
+def predicted_cars(obs_sd, obs_v, lanes_d, limits, lane_width, frames, fp):
+    """The observed cars predicted over `frames` search frames (of `SEARCH_DT_S`, each in
+    `PREDICT_SUBSTEPS` Euler steps, as highway-env moves them). Each car drives highway-env's
+    IDM behind the nearest car ahead in its lane (the search lane its centre is nearest to),
+    towards that lane's speed limit (limits[m] [m/s]; its own speed where that is 0, unknown),
+    within `IDM_ACC_MAX_MPS2`, never backwards; a car in none of the lanes, or driving against
+    them, holds its speed. Returns (in_lanes (n, m) booleans: car i overlaps lane m, centred at
+    lanes_d[m] (`in_lane`); s and v (frames + 1, n): each car's arc length [m] and speed [m/s]
+    at each frame). The ego is no car of it: the cars do not react to it."""
     n, m_lanes = obs_sd.shape[0], lanes_d.shape[0]
     in_lanes = np.zeros((n, m_lanes), dtype=np.bool_)
+    lane_of = np.full(n, -1, dtype=np.int64)
     for i in range(n):
+        nearest = np.inf
         for m in range(m_lanes):
             in_lanes[i, m] = in_lane(obs_sd[i, 1], lanes_d[m], lane_width, fp)
-    s = np.empty((frames + 1, n))
-    order = np.argsort(-obs_sd[:, 0])  # the front car first: its leader is predicted already
-    for a in range(n):
-        i = order[a]
-        for f in range(frames + 1):
-            s[f, i] = obs_sd[i, 0] + obs_v[i, 0] * f * SEARCH_DT_S
-        for b in range(a):  # the nearest car ahead in each lane it is in
-            lead = order[b]
-            shares = False
-            for m in range(m_lanes):
-                shares = shares or (in_lanes[i, m] and in_lanes[lead, m])
-            if not shares or obs_sd[lead, 0] <= obs_sd[i, 0]:
-                continue
-            nearer = False
-            for c in range(b + 1, a):
-                other = order[c]
-                for m in range(m_lanes):
-                    nearer = nearer or (in_lanes[i, m] and in_lanes[lead, m]
-                                        and in_lanes[other, m] and obs_sd[other, 0] > obs_sd[i, 0])
-            if nearer:
-                continue
-            keep = min(obs_sd[lead, 0] - obs_sd[i, 0], fp.length_m + 2.0)
-            for f in range(frames + 1):
-                s[f, i] = min(s[f, i], s[f, lead] - keep)
-    return in_lanes, s
+            off = abs(obs_sd[i, 1] - lanes_d[m])
+            if in_lanes[i, m] and off < nearest:
+                lane_of[i], nearest = m, off
+    x, v = obs_sd[:, 0].copy(), obs_v[:, 0].copy()
+    target = np.empty(n)
+    for i in range(n):
+        if v[i] < 0.0:
+            lane_of[i] = -1
+        known = lane_of[i] >= 0 and limits[lane_of[i]] > 0.0
+        target[i] = limits[lane_of[i]] if known else max(v[i], MIN_STEER_SPEED_MPS)
+    s, speed = np.empty((frames + 1, n)), np.empty((frames + 1, n))
+    s[0], speed[0] = x, v
+    h = SEARCH_DT_S / PREDICT_SUBSTEPS
+    accel = np.zeros(n)
+    for f in range(1, frames + 1):
+        for _ in range(PREDICT_SUBSTEPS):
+            for i in range(n):
+                if lane_of[i] < 0:
+                    accel[i] = 0.0
+                    continue
+                a = IDM_A_MPS2 * (1.0 - (max(v[i], 0.0) / target[i]) ** IDM_DELTA)
+                lead, gap = -1, np.inf
+                for j in range(n):
+                    if j != i and lane_of[j] == lane_of[i] and x[i] < x[j] < x[i] + gap:
+                        lead, gap = j, x[j] - x[i]
+                if lead >= 0:
+                    wanted = IDM_JAM_M + v[i] * IDM_TIME_GAP_S + v[i] * (v[i] - v[lead]) / (
+                        2.0 * math.sqrt(IDM_A_MPS2 * IDM_B_MPS2))
+                    a -= IDM_A_MPS2 * (wanted / max(gap, MIN_ROOM_M)) ** 2
+                accel[i] = min(max(a, -IDM_ACC_MAX_MPS2), IDM_ACC_MAX_MPS2)
+            for i in range(n):
+                x[i] += v[i] * h
+                v[i] = v[i] + accel[i] * h if lane_of[i] >= 0 else v[i]
+                if lane_of[i] >= 0:
+                    v[i] = max(v[i], 0.0)
+        s[f], speed[f] = x, v
+    return in_lanes, s, speed
 
 
 @_jit
@@ -1089,8 +1117,8 @@ def _block(mask, s_ego, lo_m, hi_m, dx):
 
 
 @_jit
-def goal_search(s_ego, v_ego, lanes_d, caps, goal_from_m, goal_to_m, obs_sd, obs_v, lane_width,
-                fp, cp):
+def goal_search(s_ego, v_ego, lanes_d, caps, limits, goal_from_m, goal_to_m, obs_sd, obs_v,
+                lane_width, may_change, fp, cp):
     """A way into the goal lane through the predicted traffic: (found, whether its first move
     starts a change now, the speed that move reaches [m/s], the frame at which the goal lane is
     first reached).
@@ -1101,13 +1129,15 @@ def goal_search(s_ego, v_ego, lanes_d, caps, goal_from_m, goal_to_m, obs_sd, obs
     of the way (lanes_d: their centres, the ego's first, the goal lane's last) and each frame
     of a change between two of them (`goal_search_change_s`, rounded up to frames, at least 2,
     in both lanes; counted in the new lane from its middle frame). Each frame the speed may
-    change by one step (about a_max) either way. The cars (`predicted_cars`) must leave the ego
-    `safe_gap_min_m` + `goal_search_front_s` x its speed ahead of it in its lane (and not
-    overlap it behind), and in both lanes of a change that gap ahead and behind, plus
-    `goal_search_margin_m`, plus `safe_gap_rear_s` x the speed of the car behind. The goal lane
-    is there from goal_from_m to goal_to_m [m]. Searched for `goal_search_horizon_s`; of the
-    first moves, the one that reaches the most goal-lane cells `SEARCH_SLACK_FRAMES` after the
-    goal lane is first reached (of equal counts, `_search_rank`'s)."""
+    change by one step (about a_max) either way. The cars (`predicted_cars`, each lane's limit
+    limits[m] [m/s], 0 for unknown) never overlap the ego; in its lane they leave it
+    `safe_gap_min_m` + `goal_search_front_s` x its speed ahead; at every frame of a change the
+    new lane's gaps and closing speeds, less `goal_search_margin_m`, pass the checks the
+    controller asks of an urgent change under way (`_change_safe`); a change starts at once
+    only when `may_change` (the controller's own checks now pass). The goal lane is there from
+    goal_from_m to goal_to_m [m]. Searched for `goal_search_horizon_s`; of the first moves, the
+    one that reaches the most goal-lane cells `SEARCH_SLACK_FRAMES` after the goal lane is first
+    reached (of equal counts, `_search_rank`'s)."""
     dt, dv = SEARCH_DT_S, SEARCH_DV_MPS
     dx = dv * dt
     frames = int(cp.goal_search_horizon_s / dt + 1e-9)
@@ -1123,16 +1153,20 @@ def goal_search(s_ego, v_ego, lanes_d, caps, goal_from_m, goal_to_m, obs_sd, obs
     v0 = min(max(int(round(v_ego / dv)), 0), 2 * SEARCH_MAX_CELLS)
     nv = max(cap.max(), v0) + 1
     layers = goal_m + 1 + goal_m * (n - 1)  # each lane, then each change's frames
-    in_lanes, s_cars = predicted_cars(obs_sd, obs_v, lanes_d, lane_width, frames, fp)
+    in_lanes, s_cars, v_cars = predicted_cars(obs_sd, obs_v, lanes_d, limits, lane_width,
+                                              frames, fp)
     cur = np.full((layers, nv, nx), -1, dtype=np.int8)
     nxt = np.full((layers, nv, nx), -1, dtype=np.int8)
     lo = np.full(layers, nx, dtype=np.int64)
     hi = np.full(layers, -1, dtype=np.int64)
     new_lo, new_hi = lo.copy(), hi.copy()
     cur[0, v0, 0], lo[0], hi[0] = _SEARCH_START, 0, 0
-    keep = np.empty((goal_m + 1, nx), dtype=np.bool_)
-    change = np.empty((goal_m + 1, nx), dtype=np.bool_)
+    keep = np.empty((goal_m + 1, nx), dtype=np.bool_)  # no car overlaps the ego
     room = np.empty((goal_m + 1, nx))  # the bumper gap to the car ahead [m]
+    v_ahead = np.empty((goal_m + 1, nx))  # and its speed [m/s]
+    room_behind = np.empty((goal_m + 1, nx))  # to the car behind
+    v_behind = np.empty((goal_m + 1, nx))
+    no_oncoming = np.full(nx, np.inf)
     asked = np.empty(nv)  # the gap asked ahead in a lane at each speed [m]
     length, gap = fp.length_m, cp.safe_gap_min_m
     for v in range(nv):
@@ -1141,21 +1175,29 @@ def goal_search(s_ego, v_ego, lanes_d, caps, goal_from_m, goal_to_m, obs_sd, obs
     first = -1  # the frame the goal lane is first reached
     margin = cp.goal_search_margin_m
     for f in range(1, frames + 1):
-        keep[:, :], change[:, :], room[:, :] = True, True, np.inf
+        keep[:, :], room[:, :], room_behind[:, :] = True, np.inf, np.inf
+        v_ahead[:, :], v_behind[:, :] = np.inf, 0.0
         for i in range(obs_sd.shape[0]):
-            sc = s_cars[f, i]
+            sc, vc = s_cars[f, i], v_cars[f, i]
             for m in range(goal_m + 1):
-                if in_lanes[i, m]:
-                    _block(keep[m], s_ego, sc - length, sc + length, dx)
-                    _block(change[m], s_ego, sc - length - gap - margin,
-                           sc + length + gap + margin + cp.safe_gap_rear_s * max(obs_v[i, 0], 0.0),
-                           dx)
-                    for x in range(min(int(math.ceil((sc - s_ego) / dx)), nx)):
-                        room[m, x] = min(room[m, x], sc - length - s_ego - x * dx)
+                if not in_lanes[i, m]:
+                    continue
+                _block(keep[m], s_ego, sc - length, sc + length, dx)
+                for x in range(nx):
+                    ahead_m = sc - s_ego - x * dx  # centre to centre, from the cell
+                    if ahead_m > 0.0 and ahead_m - length < room[m, x]:
+                        room[m, x], v_ahead[m, x] = ahead_m - length, vc
+                    elif ahead_m <= 0.0 and -ahead_m - length < room_behind[m, x]:
+                        room_behind[m, x], v_behind[m, x] = -ahead_m - length, vc
         for x in range(nx):  # the goal lane is there between goal_from and goal_to only
             s = s_ego + x * dx
             if s < goal_from_m or s > goal_to_m:
-                keep[goal_m, x], change[goal_m, x] = False, False
+                keep[goal_m, x] = False
+        # each lane's gaps as a change into it sees them, less the margin (`lane_checks`)
+        gaps = []
+        for m in range(goal_m + 1):
+            gaps.append(Neighbours(room[m] - margin, v_ahead[m], room_behind[m] - margin,
+                                   v_behind[m], no_oncoming, np.zeros(nx)))
         nxt[:, :, :] = -1
         new_lo[:], new_hi[:] = nx, -1
         for layer in range(layers):
@@ -1180,14 +1222,17 @@ def goal_search(s_ego, v_ego, lanes_d, caps, goal_from_m, goal_to_m, obs_sd, obs
                                     v2 <= cap[m] or a < 0):
                                 _search_write(nxt, new_lo, new_hi, m, v2, x2, _search_label(a, 0)
                                               if label == _SEARCH_START else label)
-                            if m < goal_m and change[m, x2] and change[m + 1, x2] and (
-                                    v2 <= min(cap[m], cap[m + 1]) or a < 0):
+                            if m < goal_m and keep[m, x2] and keep[m + 1, x2] and (
+                                    v2 <= min(cap[m], cap[m + 1]) or a < 0) and (
+                                    may_change or label != _SEARCH_START) and _change_safe(
+                                        gaps[m + 1], x2, v2 * dv, cp):
                                 _search_write(nxt, new_lo, new_hi, goal_m + 1 + m * (n - 1),
                                               v2, x2, _search_label(a, 1)
                                               if label == _SEARCH_START else label)
                         elif v2 <= min(cap[m], cap[m + 1]) or a < 0:  # a change under way
                             if j + 1 < n - 1:
-                                if change[m, x2] and change[m + 1, x2]:
+                                if keep[m, x2] and keep[m + 1, x2] and _change_safe(
+                                        gaps[m + 1], x2, v2 * dv, cp):
                                     _search_write(nxt, new_lo, new_hi, layer + 1, v2, x2, label)
                             elif keep[m + 1, x2] and room[m + 1, x2] >= asked[v2]:
                                 _search_write(nxt, new_lo, new_hi, m + 1, v2, x2, label)
@@ -1213,8 +1258,19 @@ def goal_search(s_ego, v_ego, lanes_d, caps, goal_from_m, goal_to_m, obs_sd, obs
                         counts[label] == counts[best]
                         and _search_rank(label) < _search_rank(best))):
                     best = label
-            return True, best // 3 == 1, (v0 + best % 3 - 1) * dv, first
+            v1 = v0 + best % 3 - 1
+            return True, best // 3 == 1, np.inf if v1 >= cap[0] else v1 * dv, first
     return False, False, 0.0, 0
+
+
+@_jit
+def _change_safe(gaps, x, v_ego, cp):
+    """Whether a change into a lane whose gaps at each cell are `gaps` (`Neighbours`, indexed by
+    cell) passes its checks at cell x and ego speed v_ego [m/s]: as an urgent change under way
+    (`lane_checks` committed, with `goal_b_safe_mps2`)."""
+    front_gap, rear_gap, front_closing, rear_closing = lane_checks(gaps, x, v_ego, cp, True,
+                                                                   cp.goal_b_safe_mps2)
+    return front_gap and rear_gap and front_closing and rear_closing
 
 
 @_jit
@@ -1247,26 +1303,29 @@ def goal_search_lane(st, scene, nb, fp, cp):
     if k < 2 and not 0 <= current + changes < k:
         return NO_LANE, np.nan
     lanes_d, caps = np.empty(abs(changes) + 1), np.empty(abs(changes) + 1)
+    limits = np.zeros(abs(changes) + 1)
     for m in range(lanes_d.shape[0]):
         lane = current + m * direction
         limit = roles[lane, ROLE_SPEED_LIMIT_MPS] if 0 <= lane < k else 0.0
         caps[m] = min(cp.v_des_mps, limit) if limit > 0 else cp.v_des_mps
+        limits[m] = max(limit, 0.0)
         if 0 <= lane < k:
             lanes_d[m] = scene.lane_d[lane]
         else:  # a lane of a road further on
             edge = k - 1 if lane >= k else 0
             pitch = scene.lane_d[edge] - scene.lane_d[edge - 1 if lane >= k else 1]
             lanes_d[m] = scene.lane_d[edge] + abs(lane - edge) * pitch
+    side = current + direction
+    may_change = 0 <= side < k and st.t_s - st.last_change_t_s >= cp.goal_cooldown_s and (
+        is_safe(nb, v_ego, cp, True, cp.goal_b_safe_mps2)[side])
     found, change_now, v_next, _ = goal_search(
-        s_ego, v_ego, lanes_d, caps, roles[current, ROLE_GOAL_START_M],
-        roles[current, ROLE_GOAL_END_M], scene.obs_sd, scene.obs_v, scene.lane_width_m, fp, cp)
+        s_ego, v_ego, lanes_d, caps, limits, roles[current, ROLE_GOAL_START_M],
+        roles[current, ROLE_GOAL_END_M], scene.obs_sd, scene.obs_v, scene.lane_width_m,
+        may_change, fp, cp)
     if not found:
         return NO_LANE, np.nan
     st.target, st.origin = current, NO_LANE
-    side = current + direction
-    cooled = st.t_s - st.last_change_t_s >= cp.goal_cooldown_s
-    if change_now and 0 <= side < k and cooled and is_safe(
-            nb, v_ego, cp, True, cp.goal_b_safe_mps2)[side]:
+    if change_now:
         return _change(st, current, side), v_next
     return current, v_next
 
@@ -1512,8 +1571,8 @@ def control_step(scene, config, state, field, road, controller):
                     cp.oncoming_speed_mps)
     v_max = min(cp.v_des_mps, scene.speed_limit_mps)
     target, speed_cap = goal_search_lane(st, scene, nb, fp, cp)
-    lining_up = target >= 0
-    if not lining_up:
+    lining_up = target >= 0 and math.isfinite(speed_cap)  # at the lane's speed: as without it
+    if target < 0:
         target, speed_cap = select_lane(st, current, nb, ego_v[0], v_max, lane_potential,
                                         need < -cp.b_max_mps2, scene.lane_roles, ego_sd[0],
                                         scene.room_ahead_m, cf.shape, fp, cp)

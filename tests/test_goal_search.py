@@ -3,7 +3,7 @@ predicted traffic, on hand-made lanes, and one exit-v0 episode driven with it.""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from apf_highway import step
@@ -19,12 +19,12 @@ CAPS = np.array([25.0, 25.0, 25.0])
 GOAL_FROM_M, GOAL_TO_M = 200.0, 300.0
 
 
-def _search(cars, v_ego=20.0, caps=CAPS, cp=CP):
+def _search(cars, v_ego=20.0, caps=CAPS, cp=CP, may_change=True):
     """The search of an ego at s = 0 in lane 0; cars: (lane, s [m], speed [m/s])."""
     obs_sd = np.array([[s, LANES_D[lane]] for lane, s, _ in cars]).reshape(-1, 2)
     obs_v = np.array([[v, 0.0] for _, _, v in cars]).reshape(-1, 2)
-    return step.goal_search(0.0, v_ego, LANES_D, caps, GOAL_FROM_M, GOAL_TO_M, obs_sd, obs_v,
-                            4.0, FP, cp)
+    return step.goal_search(0.0, v_ego, LANES_D, caps, caps, GOAL_FROM_M, GOAL_TO_M, obs_sd,
+                            obs_v, 4.0, may_change, FP, cp)
 
 
 def test_an_empty_road_is_crossed_no_sooner_than_the_goal_lane_allows():
@@ -33,7 +33,7 @@ def test_an_empty_road_is_crossed_no_sooner_than_the_goal_lane_allows():
     found, _, v_next, frame = _search([])
     assert found
     assert 8.0 <= frame * step.SEARCH_DT_S <= 10.0
-    assert abs(v_next - 20.0) <= step.SEARCH_DV_MPS + 1e-9
+    assert v_next == np.inf or abs(v_next - 20.0) <= step.SEARCH_DV_MPS + 1e-9
 
 
 def test_a_lane_that_is_a_wall_of_cars_cannot_be_crossed():
@@ -57,36 +57,83 @@ def test_a_short_horizon_finds_no_way_to_a_far_goal_lane():
     assert not _search([], cp=short)[0]
 
 
+def test_no_change_now_when_the_controller_may_not_start_one():
+    assert not _search([], may_change=False)[1]
+
+
+def _predict(cars, frames=20, limits=(25.0, 25.0, 25.0)):
+    """`predicted_cars` of cars: (lane, s [m], speed [m/s])."""
+    obs_sd = np.array([[s, LANES_D[lane]] for lane, s, _ in cars]).reshape(-1, 2)
+    obs_v = np.array([[v, 0.0] for _, _, v in cars]).reshape(-1, 2)
+    return step.predicted_cars(obs_sd, obs_v, LANES_D, np.array(limits), 4.0, frames, FP)
+
+
+def test_a_lone_car_speeds_up_to_its_lane_limit_and_no_further():
+    _, s, v = _predict([(1, 0.0, 10.0)])
+    assert np.all(np.diff(v[:, 0]) >= -1e-9) and v[-1, 0] <= 25.0 + 1e-9 and v[-1, 0] > 20.0
+    assert np.all(np.diff(s[:, 0]) > 0)
+
+
+def test_a_car_in_no_lane_of_the_search_holds_its_speed():
+    obs_sd, obs_v = np.array([[0.0, -4.0]]), np.array([[12.0, 0.0]])
+    in_lanes, s, v = step.predicted_cars(obs_sd, obs_v, LANES_D, np.full(3, 25.0), 4.0, 10, FP)
+    assert not in_lanes.any()
+    np.testing.assert_allclose(s[:, 0], 12.0 * np.arange(11) * step.SEARCH_DT_S)
+    np.testing.assert_allclose(v[:, 0], 12.0)
+
+
 @settings(max_examples=30, deadline=None)
-@given(gap=st.floats(0.5, 60.0), v_lead=st.floats(0.0, 30.0), v_follow=st.floats(0.0, 40.0))
-def test_a_predicted_follower_never_runs_into_its_leader(gap, v_lead, v_follow):
-    """The follower holds its speed, but stays at least min(its gap, a car's length + 2 m)
-    behind its leader's predicted position (bumper gap `gap` [m] at the start)."""
-    s_follow = 0.0
-    s_lead = s_follow + LENGTH_M + gap
-    obs_sd = np.array([[s_lead, 4.0], [s_follow, 4.0]])
-    obs_v = np.array([[v_lead, 0.0], [v_follow, 0.0]])
-    frames = 20
-    in_lanes, s = step.predicted_cars(obs_sd, obs_v, LANES_D, 4.0, frames, FP)
+@given(gap=st.floats(20.0, 80.0), v_lead=st.floats(0.0, 20.0), v_follow=st.floats(0.0, 25.0))
+def test_a_predicted_follower_stays_behind_its_leader(gap, v_lead, v_follow):
+    """highway-env's IDM: a follower starting a bumper gap of `gap` [m] behind its leader, at a
+    closing speed it can absorb braking at 4 m/s^2, never reaches it; the leader, alone ahead,
+    drives as it would alone."""
+    assume(max(v_follow - v_lead, 0.0) ** 2 / (2 * 4.0) < gap)
+    cars = [(1, LENGTH_M + gap, v_lead), (1, 0.0, v_follow)]
+    in_lanes, s, _ = _predict(cars, frames=40)
     assert in_lanes[:, 1].all() and not in_lanes[:, 0].any()
-    t = np.arange(frames + 1) * step.SEARCH_DT_S
-    np.testing.assert_allclose(s[:, 0], s_lead + v_lead * t)
-    keep = min(s_lead - s_follow, LENGTH_M + 2.0)
-    assert (s[:, 1] <= s[:, 0] - keep + 1e-9).all()
-    assert (s[:, 1] <= s_follow + v_follow * t + 1e-9).all()
+    alone = _predict(cars[:1], frames=40)[1][:, 0]
+    np.testing.assert_allclose(s[:, 0], alone)
+    assert (s[:, 1] < s[:, 0] - LENGTH_M).all()
 
 
 @pytest.mark.episode
-def test_with_the_search_the_ego_in_the_far_lane_takes_the_exit():
+@pytest.mark.parametrize("blocked", [False, True])
+def test_with_the_search_the_ego_in_the_far_lane_takes_the_exit(blocked):
     """exit-v0's staged scene of `test_oncoming_exit` (the ego in lane 0, six lanes from the
-    exit lane, an empty road), with the search on: through the compiled straight-road step, the
-    lane beyond the first road (the exit lane) included. (With a car beside the ego in lane 1
-    the search does not take the exit in time, where the default rules do: docs/tuning.md.)"""
+    exit lane; blocked: a car beside it in lane 1), with the search on: through the compiled
+    straight-road step, the lane beyond the first road (the exit lane) included."""
     from apf_highway.controller import APFController
     from apf_highway.episode import drive
     from apf_highway.highway import staged_scene
 
-    env, obs = staged_scene("exit-v0", (0, 150.0, 25.0), [], duration_s=18.0)
+    cars = [(1, 150.0, 25.0)] if blocked else []
+    env, obs = staged_scene("exit-v0", (0, 150.0, 25.0), cars, duration_s=18.0)
     metrics = drive(env, APFController("focal-relative", PARAMS), obs)
     env.close()
     assert metrics.arrived and not metrics.crashed and not metrics.offroad
+
+
+def _prediction_error(monkeypatch):
+    """experiments/prediction_error.py as a module (it imports its sibling exit_oracle)."""
+    from experiment_scripts import EXPERIMENTS, load
+
+    monkeypatch.syspath_prepend(str(EXPERIMENTS))
+    return load("prediction_error")
+
+
+@pytest.mark.episode
+def test_the_idm_prediction_beats_holding_the_speed_on_recorded_traffic(monkeypatch):
+    """experiments/prediction_error.py on one test seed: 5 s on, the IDM prediction of
+    `predicted_cars` is nearer where exit-v0's cars were than a car holding its speed."""
+    found = _prediction_error(monkeypatch).errors([2001])
+    idm, held = found["IDM"][5.0], found["holds its speed"][5.0]
+    assert idm.size == held.size > 0
+    assert np.median(idm) < np.median(held) and np.percentile(idm, 90) < np.percentile(held, 90)
+
+
+def test_prediction_error_refuses_bad_seeds(monkeypatch, capsys):
+    module = _prediction_error(monkeypatch)
+    monkeypatch.setattr("sys.argv", ["prediction_error.py", "--seeds", "x"])
+    assert module.main() == 2
+    assert capsys.readouterr().err.count("\n") == 1
