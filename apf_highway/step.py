@@ -1120,7 +1120,8 @@ def _block(mask, s_ego, lo_m, hi_m, dx):
 def goal_search(s_ego, v_ego, lanes_d, caps, limits, goal_from_m, goal_to_m, obs_sd, obs_v,
                 lane_width, may_change, fp, cp):
     """A way into the goal lane through the predicted traffic: (found, whether its first move
-    starts a change now, the speed that move reaches [m/s], the frame at which the goal lane is
+    starts a change now, the speed that move reaches [m/s] (inf where that is the ego lane's
+    cap on the grid: the lane's own speed, off the grid), the frame at which the goal lane is
     first reached).
 
     A reachability search, frame by frame (`SEARCH_DT_S`), over a grid of the ego's position
