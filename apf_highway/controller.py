@@ -223,16 +223,20 @@ class APFController:
     def decide(self, scene: Scene) -> Decision:
         """One policy step for a scene built in Python (curved roads): commands and the
         advanced episode state."""
-        s_ahead = scene.ego_sd[0] + max(scene.speed, step.MIN_STEER_SPEED_MPS) * (
-            self.params.controller.tau_pursuit_s)
-        lane_scene = step.LaneScene(
-            scene.ego_sd, scene.ego_v, scene.obs_sd, scene.obs_v, scene.lane_d, scene.current,
-            scene.lane_width_m, scene.speed_limit_mps, scene.heading,
-            scene.lane.heading_at(s_ahead), scene.speed, scene.lane_roles,
-            float(scene.lane.length - scene.ego_sd[0]))
-        result = step.control_step(lane_scene, self.config, self.state, *self._records)
+        result = step.control_step(lane_scene(scene, self.params.controller.tau_pursuit_s),
+                                   self.config, self.state, *self._records)
         return Decision(result.accel_mps2, result.steering_rad, result.target, self.shape,
                         self.params.field, scene)
+
+
+def lane_scene(scene: Scene, tau_pursuit_s: float) -> step.LaneScene:
+    """What the compiled step reads of a `Scene`; the lane's heading is taken `tau_pursuit_s`
+    [s] ahead at the ego's speed."""
+    s_ahead = scene.ego_sd[0] + max(scene.speed, step.MIN_STEER_SPEED_MPS) * tau_pursuit_s
+    return step.LaneScene(
+        scene.ego_sd, scene.ego_v, scene.obs_sd, scene.obs_v, scene.lane_d, scene.current,
+        scene.lane_width_m, scene.speed_limit_mps, scene.heading, scene.lane.heading_at(s_ahead),
+        scene.speed, scene.lane_roles, float(scene.lane.length - scene.ego_sd[0]))
 
 
 HOW_TO_CONFIGURE = ("merge apf_highway.highway.controller_config() into the env's config, or "

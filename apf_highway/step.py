@@ -1286,23 +1286,17 @@ def _search_write(labels, lo, hi, layer, v, x, label):
 
 
 @_jit
-def goal_search_lane(st, scene, nb, fp, cp):
-    """With `goal_search_horizon_s`, on the way to a goal lane and no change under way: the lane
-    to drive in and the speed to line up at [m/s], `goal_search`'s first move (the lanes beyond
-    the ego's road, exit-v0's exit lane, beside its last, as wide). A change starts when that
-    move starts one and the change is safe as an urgent one (`lane_checks` committed, with
-    `goal_b_safe_mps2`, after `goal_cooldown_s`). (NO_LANE, NaN) when the search is off or
-    finds no way: then `select_lane` decides."""
+def goal_search_lanes(scene, cp):
+    """The lanes `goal_search` crosses from the ego's lane to the goal lane of a `LaneScene`
+    (the ego's first): their centres [m], the speed caps the ego drives within there [m/s] and
+    their speed limits [m/s] (0: none). A lane beyond the ego's road (exit-v0's exit lane) lies
+    beside its last, as wide. Empty arrays where the ego has no goal lane to change towards."""
     roles, current, k = scene.lane_roles, scene.current, scene.lane_d.shape[0]
-    s_ego, v_ego = scene.ego_sd[0], scene.ego_v[0]
-    changing = 0 <= st.target < k and st.target != current
-    if cp.goal_search_horizon_s <= 0 or not cp.lane_change or changing or not has_goal(
-            roles, current, s_ego) or roles[current, ROLE_GOAL_CHANGES] == 0:
-        return NO_LANE, np.nan
-    changes = int(roles[current, ROLE_GOAL_CHANGES])
+    changes = int(roles[current, ROLE_GOAL_CHANGES]) if has_goal(
+        roles, current, scene.ego_sd[0]) else 0
     direction = 1 if changes > 0 else -1
-    if k < 2 and not 0 <= current + changes < k:
-        return NO_LANE, np.nan
+    if changes == 0 or (k < 2 and not 0 <= current + changes < k):
+        return np.empty(0), np.empty(0), np.empty(0)
     lanes_d, caps = np.empty(abs(changes) + 1), np.empty(abs(changes) + 1)
     limits = np.zeros(abs(changes) + 1)
     for m in range(lanes_d.shape[0]):
@@ -1316,13 +1310,40 @@ def goal_search_lane(st, scene, nb, fp, cp):
             edge = k - 1 if lane >= k else 0
             pitch = scene.lane_d[edge] - scene.lane_d[edge - 1 if lane >= k else 1]
             lanes_d[m] = scene.lane_d[edge] + abs(lane - edge) * pitch
+    return lanes_d, caps, limits
+
+
+@_jit
+def goal_search_from(scene, may_change, fp, cp):
+    """`goal_search` run for a `LaneScene` over `goal_search_lanes` (its result; not found
+    where the ego has no goal lane to change towards). may_change: whether a change towards
+    the goal may start now."""
+    lanes_d, caps, limits = goal_search_lanes(scene, cp)
+    if lanes_d.shape[0] < 2:
+        return False, False, 0.0, 0
+    roles, current = scene.lane_roles, scene.current
+    return goal_search(scene.ego_sd[0], scene.ego_v[0], lanes_d, caps, limits,
+                       roles[current, ROLE_GOAL_START_M], roles[current, ROLE_GOAL_END_M],
+                       scene.obs_sd, scene.obs_v, scene.lane_width_m, may_change, fp, cp)
+
+
+@_jit
+def goal_search_lane(st, scene, nb, fp, cp):
+    """With `goal_search_horizon_s`, on the way to a goal lane and no change under way: the lane
+    to drive in and the speed to line up at [m/s], `goal_search`'s first move over
+    `goal_search_lanes`. A change starts when that move starts one and the change is safe as an
+    urgent one (`lane_checks` committed, with `goal_b_safe_mps2`, after `goal_cooldown_s`).
+    (NO_LANE, NaN) when the search is off or finds no way: then `select_lane` decides."""
+    current, k = scene.current, scene.lane_d.shape[0]
+    changing = 0 <= st.target < k and st.target != current
+    changes = scene.lane_roles[current, ROLE_GOAL_CHANGES]
+    if cp.goal_search_horizon_s <= 0 or not cp.lane_change or changing or changes == 0:
+        return NO_LANE, np.nan
+    direction = 1 if changes > 0 else -1
     side = current + direction
     may_change = 0 <= side < k and st.t_s - st.last_change_t_s >= cp.goal_cooldown_s and (
-        is_safe(nb, v_ego, cp, True, cp.goal_b_safe_mps2)[side])
-    found, change_now, v_next, _ = goal_search(
-        s_ego, v_ego, lanes_d, caps, limits, roles[current, ROLE_GOAL_START_M],
-        roles[current, ROLE_GOAL_END_M], scene.obs_sd, scene.obs_v, scene.lane_width_m,
-        may_change, fp, cp)
+        is_safe(nb, scene.ego_v[0], cp, True, cp.goal_b_safe_mps2)[side])
+    found, change_now, v_next, _ = goal_search_from(scene, may_change, fp, cp)
     if not found:
         return NO_LANE, np.nan
     st.target, st.origin = current, NO_LANE

@@ -137,3 +137,64 @@ def test_prediction_error_refuses_bad_seeds(monkeypatch, capsys):
     monkeypatch.setattr("sys.argv", ["prediction_error.py", "--seeds", "x"])
     assert module.main() == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_the_search_from_a_scene_is_the_search_over_its_lanes():
+    """`goal_search_from` runs `goal_search` over `goal_search_lanes`: on a hand-made scene of
+    the three lanes (the goal lane 2 from 200 to 300 m), the same way as the search itself."""
+    roles = np.zeros((3, step.ROLE_COLUMNS))
+    roles[0, step.ROLE_GOAL_CHANGES] = 2
+    roles[:, step.ROLE_GOAL_START_M], roles[:, step.ROLE_GOAL_END_M] = GOAL_FROM_M, GOAL_TO_M
+    roles[:, step.ROLE_SPEED_LIMIT_MPS] = CAPS
+    obs_sd, obs_v = np.array([[30.0, 4.0]]), np.array([[18.0, 0.0]])
+    scene = step.LaneScene(np.array([0.0, 0.0]), np.array([20.0, 0.0]), obs_sd, obs_v, LANES_D,
+                           0, 4.0, 25.0, 0.0, 0.0, 20.0, roles, 1e3)
+    lanes_d, caps, limits = step.goal_search_lanes(scene, CP)
+    assert np.allclose(lanes_d, LANES_D) and np.allclose(caps, CAPS) and np.allclose(limits, CAPS)
+    assert step.goal_search_from(scene, True, FP, CP) == _search([(1, 30.0, 18.0)])
+    roles[0, step.ROLE_GOAL_CHANGES] = 0  # in the goal lane's line already: nothing to search
+    assert not step.goal_search_from(scene, True, FP, CP)[0]
+
+
+def _search_trace():
+    from experiment_scripts import load
+
+    return load("search_trace")
+
+
+@pytest.mark.episode
+def test_on_an_empty_road_the_traced_way_holds():
+    """experiments/search_trace.py on exit-v0's staged scene with no car (the ego in lane 0 at
+    150 m): the search drives, the episode arrives, and until the last lane before the exit lane
+    every line finds a way, whose goal-lane time moves by at most one search frame: with no car
+    to mispredict, the way the ego drives is the way the search found at the start."""
+    from apf_highway.cli import episode_spec
+    from apf_highway.controller import APFController
+    from apf_highway.episode import drive
+    from apf_highway.highway import staged_scene
+
+    module = _search_trace()
+
+    def fake_run_episode(spec, on_frame):
+        env, obs = staged_scene("exit-v0", (0, 150.0, 25.0), [], duration_s=18.0)
+        try:
+            return drive(env, APFController("focal-relative", spec.params), obs, on_frame)
+        finally:
+            env.close()
+
+    module.run_episode = fake_run_episode
+    rows, metrics = module.trace(episode_spec("exit-v0", "focal-relative", 0,
+                                              ["controller.goal_search_horizon_s=20"]), 1.0)
+    assert metrics.arrived
+    before = [row for row in rows if row[1] < 5]
+    assert len(before) >= 5 and all(row[-1] is not None for row in before)
+    arrivals = [row[0] + row[-1][3] * step.SEARCH_DT_S for row in before]
+    assert max(arrivals) - min(arrivals) <= step.SEARCH_DT_S + 1e-9
+
+
+def test_search_trace_refuses_bad_input(monkeypatch, capsys):
+    module = _search_trace()
+    for argv in (["--every", "-1"], ["--controller", "idm-mobil"]):
+        monkeypatch.setattr("sys.argv", ["search_trace.py", *argv])
+        assert module.main() == 2
+        assert capsys.readouterr().err.count("\n") == 1
