@@ -32,3 +32,20 @@ def test_exit_traffic_is_the_same_after_an_intersection_episode():
     assert IDM_CONSTANTS["DISTANCE_WANTED"] != IDMVehicle.DISTANCE_WANTED  # what it does
     np.testing.assert_array_equal(_traffic("exit-v0", 2040), before)
     assert all(getattr(IDMVehicle, k) == v for k, v in IDM_CONSTANTS.items())
+
+
+def test_a_plain_gymnasium_env_is_put_back_by_restore_idm_constants():
+    """The README's advice for envs made with `gymnasium.make`: after an intersection-v0 reset,
+    `restore_idm_constants` puts highway-env's own values back on the class."""
+    import gymnasium as gym
+
+    from apf_highway.highway import restore_idm_constants
+
+    env = gym.make("intersection-v0")
+    try:
+        env.reset(seed=2042)
+    finally:
+        env.close()
+    assert any(getattr(IDMVehicle, k) != v for k, v in IDM_CONSTANTS.items())
+    restore_idm_constants()
+    assert all(getattr(IDMVehicle, k) == v for k, v in IDM_CONSTANTS.items())
