@@ -44,8 +44,9 @@ def test_a_plain_gymnasium_env_is_put_back_by_restore_idm_constants():
     env = gym.make("intersection-v0")
     try:
         env.reset(seed=2042)
+        changed = any(getattr(IDMVehicle, k) != v for k, v in IDM_CONSTANTS.items())
     finally:
         env.close()
-    assert any(getattr(IDMVehicle, k) != v for k, v in IDM_CONSTANTS.items())
-    restore_idm_constants()
+        restore_idm_constants()  # the later tests drive highway-env's own IDM either way
+    assert changed
     assert all(getattr(IDMVehicle, k) == v for k, v in IDM_CONSTANTS.items())
