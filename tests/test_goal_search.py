@@ -198,3 +198,17 @@ def test_search_trace_refuses_bad_input(monkeypatch, capsys):
         monkeypatch.setattr("sys.argv", ["search_trace.py", *argv])
         assert module.main() == 2
         assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_the_prediction_drives_highway_envs_own_idm_constants():
+    """`predicted_cars` restates highway-env's IDM (step imports no other module): its constants
+    are IDMVehicle's own, as `highway.IDM_CONSTANTS` keeps them against intersection-v0's."""
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    from apf_highway.highway import IDM_CONSTANTS
+
+    assert IDM_CONSTANTS["COMFORT_ACC_MAX"] == step.IDM_A_MPS2
+    assert -IDM_CONSTANTS["COMFORT_ACC_MIN"] == step.IDM_B_MPS2
+    assert IDM_CONSTANTS["DISTANCE_WANTED"] == step.IDM_JAM_M
+    assert (step.IDM_TIME_GAP_S, step.IDM_DELTA, step.IDM_ACC_MAX_MPS2) == (
+        IDMVehicle.TIME_WANTED, IDMVehicle.DELTA, IDMVehicle.ACC_MAX)
