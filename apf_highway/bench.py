@@ -12,18 +12,19 @@ import math
 import os
 import signal
 import sys
-import threading
 import time
 import tomllib
+from collections import Counter
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from apf_highway import signals
 from apf_highway.compare import DEFAULT_BASELINE
 from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
-from apf_highway.errors import UsageError
-from apf_highway.params import Params, normalise_overrides, split_key
+from apf_highway.errors import RunError, UsageError
+from apf_highway.params import Params, differing_overrides, normalise_overrides, split_key
 from apf_highway.store import ResultsStore, canonical_params
 
 EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "env", "workers",
@@ -35,6 +36,8 @@ LARGE_EXPERIMENT = 10_000
 """Above this many episodes a bench says that it is building them (it takes seconds)."""
 MAX_SEEDS = 1_000_000
 """The most seeds one experiment may name."""
+MAX_SEED = 2**63 - 1
+"""The largest seed: the results store keeps seeds as SQLite integers (64-bit, signed)."""
 ENV_KEY_PREFIX = "env."
 """Env config keys stand in a row's `params` as `env.KEY`, beside the parameter overrides."""
 
@@ -83,11 +86,9 @@ class Experiment:
                 dens = density if density is not None else default_config(env).get(
                     "vehicles_density", 0.0)
                 for overrides in self.grid():
-                    overrides = normalise_overrides(overrides)
                     params = Params().with_overrides(overrides)
-                    conditions.append((env, density, float(dens),
-                                       canonical_params({**overrides, **env_part}), params,
-                                       env_config))
+                    conditions.append((env, density, float(dens), canonical_params(
+                        {**differing_overrides(overrides), **env_part}), params, env_config))
         for env, density, dens, key_params, params, env_config in conditions:
             for controller, seed in itertools.product(self.controllers, self.seeds):
                 key = (controller, env, dens, key_params, int(seed))
@@ -104,7 +105,7 @@ class Experiment:
             "vehicles_density", 0.0)) for d in self.densities] for env in self.envs}
         return json.dumps({
             "envs": sorted(self.envs), "controllers": sorted(self.controllers),
-            "densities": densities, "fixed": normalise_overrides(self.fixed),
+            "densities": densities, "fixed": differing_overrides(self.fixed),
             "sweep": {k: sorted(normalise_overrides({k: v})[k] for v in vs)
                       for k, vs in self.sweep.items()},
             "env": {env: check_env_config(env, self.env_config) for env in self.envs},
@@ -113,24 +114,28 @@ class Experiment:
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
-    """'A:B' -> A..B-1 (a Python range); '1,4,9' -> those seeds. UsageError if empty or bad."""
+    """'A:B' -> A..B-1 (a Python range); '1,4,9' -> those seeds. UsageError if empty, bad, too
+    many (`MAX_SEEDS`), negative or past `MAX_SEED`."""
     text = str(text).strip()
     try:
         if ":" in text:
             lo, hi = (int(p) for p in text.split(":", 1))
-            seeds = range(lo, hi)
+            count = max(hi - lo, 0)  # len(range) overflows past 2**63
         else:
             seeds = tuple(int(p) for p in text.split(",") if p.strip())
+            lo, hi, count = min(seeds, default=0), max(seeds, default=0) + 1, len(seeds)
     except ValueError:
         raise UsageError(f"--seeds {text!r} is not A:B or a comma list of integers") from None
-    if len(seeds) > MAX_SEEDS:
-        raise UsageError(f"--seeds {text!r} names {len(seeds)} seeds; at most {MAX_SEEDS}")
-    seeds = tuple(seeds)
-    if not seeds:
+    if count > MAX_SEEDS:
+        raise UsageError(f"--seeds {text!r} names {count} seeds; at most {MAX_SEEDS}")
+    if not count:
         raise UsageError(f"--seeds {text!r} is empty; use A:B with A < B, e.g. 1000:1020")
-    if any(s < 0 for s in seeds):
+    if lo < 0:
         raise UsageError(f"--seeds {text!r} has a negative seed; seeds are >= 0")
-    return seeds
+    if hi - 1 > MAX_SEED:
+        raise UsageError(f"--seeds {text!r} has a seed past {MAX_SEED} (2**63 - 1), the largest "
+                         "the results store keeps")
+    return tuple(range(lo, hi)) if ":" in text else seeds
 
 
 def parse_values(key: str, text) -> list:
@@ -140,6 +145,11 @@ def parse_values(key: str, text) -> list:
         raise UsageError(f"--set {key}= has no value")
     for v in values:  # validate each value now, so a bad one fails before any episode runs
         Params().with_overrides({key: v})
+    normal = [normalise_overrides({key: v})[key] for v in values]
+    repeated = sorted({str(v) for v, n in Counter(normal).items() if n > 1})
+    if repeated:
+        raise UsageError(f"--set {key} repeats the value {', '.join(repeated)} (as given: "
+                         f"{', '.join(map(str, values))}); each value runs once")
     return values
 
 
@@ -157,6 +167,8 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
             raise UsageError(f"cannot read experiment file {path}: {exc.strerror}") from None
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise UsageError(f"malformed experiment file {path}: {exc}") from None
+        except RecursionError:  # tomllib recurses once per nesting level
+            raise UsageError(f"malformed experiment file {path}: nested too deep") from None
         unknown = set(data) - set(EXPERIMENT_KEYS)
         if unknown:
             raise UsageError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; valid: "
@@ -207,12 +219,12 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
 
 def _check_unique(exp: Experiment) -> None:
     """Refuse an empty or repeated env, controller, seed or density: a repeat would run twice
-    for one stored row."""
+    for one stored row (a count per value: linear in the number of seeds)."""
     for name, values in (("envs", exp.envs), ("controllers", exp.controllers),
                          ("seeds", exp.seeds), ("densities", exp.densities)):
         if not values:
             raise UsageError(f"{name} is empty; name at least one")
-        repeated = sorted({str(v) for v in values if list(values).count(v) > 1})
+        repeated = sorted(str(v) for v, n in Counter(values).items() if n > 1)
         if repeated:
             raise UsageError(f"{name} repeats {', '.join(repeated)}")
 
@@ -331,11 +343,9 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
 
     Returns counts: {'total', 'skipped', 'ran', 'failed', 'wall_s'}.
     """
-    from apf_highway.exports import write_exports
+    from apf_highway.exports import check_out_dir, write_exports
 
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out {str(out)!r} is a file, not a folder")
+    out = check_out_dir(out)
     if workers is None:
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -345,6 +355,8 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
     if ray_address and backend != "ray":
         raise UsageError("--ray-address needs --backend ray")
     baseline = check_baseline(exp, baseline)
+    if backend == "ray":
+        check_ray_address(ray_address)
     if not quiet and exp.size() > LARGE_EXPERIMENT:
         print(f"apf-highway: building {exp.size()} episodes ...", file=sys.stderr, flush=True)
     specs = list(exp.specs())  # validates every combination before anything is written
@@ -363,11 +375,10 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
         failed = 0
         runner = _run_ray if backend == "ray" else run_local
         for key, metrics, error in runner(todo, workers, ray_address):
-            store.record(key, metrics, error)
+            with signals.held():  # a signal here stops the run once the row is stored
+                store.record(key, metrics, error)
             failed += error is not None
             progress.step(error is not None)
-            if STOP.is_set():  # a safe point: the episode is stored, nothing is half done
-                raise KeyboardInterrupt("stop requested")
         wall = time.monotonic() - t0
         write_exports(store, out, exp, baseline)
     return {"total": total, "skipped": total - len(todo), "ran": len(todo), "failed": failed,
@@ -393,12 +404,6 @@ def _worker_init() -> None:
 
 PR_SET_PDEATHSIG = 1
 """Linux prctl option: the signal a process gets when its parent dies."""
-
-
-STOP = threading.Event()
-"""Set by the CLI's SIGTERM handler while a bench runs: `run_bench` stops (KeyboardInterrupt)
-once the episode in flight is stored, rather than at whatever line the signal lands on, which
-may be inside numba's compiler or an sqlite write."""
 
 
 def run_local(todo: list, workers: int, _address=None) -> Iterable:
@@ -427,14 +432,44 @@ def run_local(todo: list, workers: int, _address=None) -> Iterable:
         pool.shutdown(wait=False, cancel_futures=True)
 
 
+RAY_PROBE_S = 5.0
+"""How long `check_ray_address` waits for a Ray cluster's address to answer [s]."""
+
+
+def check_ray_address(address: str | None) -> None:
+    """Before anything is written: a `--ray-address` host:port (or ray://host:port) must take
+    a connection within `RAY_PROBE_S`, else RunError naming the address and the cause (Ray's
+    own join would wait minutes, logging as it goes). None, 'auto' and 'local' are Ray's own
+    choices and pass."""
+    if address is None or address in ("auto", "local"):
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536 or not host:
+        raise UsageError(f"--ray-address {address!r} is not host:port (e.g. 127.0.0.1:6379), "
+                         "ray://host:port, auto or local")
+    import socket
+
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=RAY_PROBE_S):
+            pass
+    except OSError as exc:
+        cause = "no answer" if isinstance(exc, TimeoutError) else (exc.strerror or str(exc))
+        raise RunError(f"--ray-address {address}: the Ray cluster does not answer ({cause} "
+                       f"within {RAY_PROBE_S:g} s); start it (ray start --head) or drop "
+                       "--ray-address") from None
+
+
 def _run_ray(todo: list, workers: int, address: str | None) -> Iterable:
     try:
         import ray
     except ImportError:
         raise UsageError("--backend ray needs Ray: pip install '.[ray]'") from None
     if not ray.is_initialized():
+        import logging
+
         ray.init(address=address, num_cpus=None if address else workers,
-                 include_dashboard=False, log_to_driver=False)
+                 include_dashboard=False, log_to_driver=False, logging_level=logging.ERROR)
     remote = ray.remote(_run_one)
     refs = [remote.remote(item) for item in todo]
     while refs:

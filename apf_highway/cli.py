@@ -7,12 +7,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
-import signal
 import sys
 from pathlib import Path
 
-from apf_highway.errors import UsageError
+from apf_highway import signals
+from apf_highway.errors import RunError, UsageError
+
+
+def check_out_dir(path: str):
+    """`exports.check_out_dir` (imported when called: it brings numpy)."""
+    from apf_highway.exports import check_out_dir
+
+    return check_out_dir(path)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -92,8 +100,10 @@ def cmd_episode(args) -> int:
     else:
         metrics = run_episode(spec).to_dict()
     if args.json:
-        print(json.dumps({"env": spec.env, "controller": spec.controller, "seed": spec.seed,
-                          "density": spec.density, "params": _set_pairs(args.set), **metrics}))
+        print(json.dumps(_plain({"env": spec.env, "controller": spec.controller,
+                                 "seed": spec.seed, "density": spec.density,
+                                 "params": _set_pairs(args.set), **metrics}),
+                         allow_nan=False))
     else:
         print(f"{spec.controller} on {spec.env}, seed {spec.seed}"
               + (f", density {spec.density:g}" if spec.density else ""))
@@ -103,7 +113,19 @@ def cmd_episode(args) -> int:
     return 0
 
 
+def _plain(values: dict) -> dict:
+    """JSON-ready values: numpy scalars as Python ones, a non-finite number as null."""
+    out = {}
+    for key, value in values.items():
+        value = value.item() if hasattr(value, "item") and not isinstance(value, dict) else value
+        if isinstance(value, float) and not math.isfinite(value):
+            value = None
+        out[key] = value
+    return out
+
+
 def _check_episode_names(spec) -> None:
+    from apf_highway.bench import MAX_SEED
     from apf_highway.episode import CONTROLLERS
     from apf_highway.highway import ENVS, check_env_config
 
@@ -112,30 +134,24 @@ def _check_episode_names(spec) -> None:
                          f"{', '.join(CONTROLLERS)}")
     if spec.env not in ENVS:
         raise UsageError(f"unknown env {spec.env!r}; valid: {', '.join(ENVS)}")
-    if spec.seed < 0:
-        raise UsageError(f"--seed {spec.seed} must be >= 0")
+    if not 0 <= spec.seed <= MAX_SEED:
+        raise UsageError(f"--seed {spec.seed} must be >= 0 and <= {MAX_SEED} (2**63 - 1)")
     check_env_config(spec.env, spec.env_config)
 
 
 def cmd_bench(args) -> int:
-    from apf_highway.bench import STOP, load_experiment, run_bench
+    from apf_highway.bench import load_experiment, run_bench
 
     flags = {"envs": args.env, "controllers": args.controllers, "seeds": args.seeds,
              "densities": args.density, "set": _sweep_pairs(args.set),
              "env": _env_pairs(args.env_set) or None, "stock_sim": args.stock_sim or None}
-    if not args.out.strip():
-        raise UsageError("--out '' names no folder")
+    check_out_dir(args.out)
     exp, options = load_experiment(args.experiment, flags)
     workers = args.workers if args.workers is not None else options.get("workers")
     backend = args.backend or options.get("backend") or "local"
-    previous = signal.signal(signal.SIGTERM, lambda _signum, _frame: STOP.set())
-    try:  # SIGTERM: stop once the episode in flight is stored (Ctrl-C still stops at once)
-        result = run_bench(exp, Path(args.out), workers=workers, backend=backend,
-                           ray_address=args.ray_address, force=args.force, quiet=args.quiet,
-                           baseline=args.baseline or options.get("baseline"))
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        STOP.clear()
+    result = run_bench(exp, Path(args.out), workers=workers, backend=backend,
+                       ray_address=args.ray_address, force=args.force, quiet=args.quiet,
+                       baseline=args.baseline or options.get("baseline"))
     print(f"{result['ran']} episodes run, {result['skipped']} already done, "
           f"{result['failed']} failed, {result['wall_s']:.1f} s; tables in {args.out}")
     summary = Path(args.out) / "summary.md"
@@ -165,12 +181,20 @@ def cmd_compare(args) -> int:
 
     if args.baseline not in CONTROLLERS:
         raise UsageError(f"unknown controller {args.baseline!r}; valid: {', '.join(CONTROLLERS)}")
+    out = check_out_dir(args.out) if args.out else None
     rows = load_rows(args.episodes)
-    if args.baseline not in {r["controller"] for r in rows}:
-        raise UsageError(f"--baseline {args.baseline!r} did not run in {args.episodes}")
+    ran = sorted({r["controller"] for r in rows})
+    if args.baseline not in ran:
+        raise UsageError(f"--baseline {args.baseline!r} did not run in {args.episodes}; "
+                         f"ran: {', '.join(ran)}")
+    if len(ran) == 1:
+        raise UsageError(f"only {ran[0]} ran in {args.episodes}; a comparison needs a second "
+                         "controller")
     compared = paired_comparisons(rows, args.baseline)
-    if args.out:
-        out = Path(args.out)
+    if not compared:
+        raise UsageError(f"no controller in {args.episodes} ran the env, density, params and "
+                         f"seeds that {args.baseline} ran; ran: {', '.join(ran)}")
+    if out:
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_text(out / "compare.csv", csv_text(compared, COLUMNS))
         atomic_write_text(out / "compare.md", compare_markdown(compared))
@@ -181,7 +205,7 @@ def cmd_compare(args) -> int:
 def cmd_paper(args) -> int:
     from apf_highway.paper import run_paper
 
-    out = run_paper(Path(args.out), Path(args.experiment) if args.experiment else None)
+    out = run_paper(check_out_dir(args.out), Path(args.experiment) if args.experiment else None)
     print(out.read_text(), end="")
     return 0
 
@@ -191,14 +215,22 @@ def cmd_video(args) -> int:
     from apf_highway.params import Params
     from apf_highway.video import record_comparison
 
+    out = check_out_dir(args.out)
     params = Params().with_overrides(_set_pairs(args.set))
-    names = [c for c in args.controllers.split(",") if c]
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    if not names:
+        raise UsageError(f"--controllers {args.controllers!r} names no controller; e.g. "
+                         "focal-relative,centred-ellipse")
+    repeated = sorted({c for c in names if names.count(c) > 1})
+    if repeated:
+        raise UsageError(f"--controllers repeats {', '.join(repeated)}; each clip is one "
+                         "controller's")
     env_config = _env_pairs(args.env_set)
     specs = [EpisodeSpec(args.env, c, args.seed, args.density, params, env_config,
                          args.stock_sim) for c in names]
     for spec in specs:
         _check_episode_names(spec)
-    for path, note in record_comparison(specs, Path(args.out), overlay=not args.no_overlay):
+    for path, note in record_comparison(specs, out, overlay=not args.no_overlay):
         print(f"{path}  ({note})")
     return 0
 
@@ -285,18 +317,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _interrupt(signum, _frame):
-    raise KeyboardInterrupt(f"signal {signum}")
-
-
 def main(argv: list[str] | None = None) -> int:
-    signal.signal(signal.SIGTERM, _interrupt)  # a killed run stops like Ctrl-C: rows are kept
+    """Run one command; SIGINT and SIGTERM stop it in any phase with exit 130 (`signals`), the
+    episodes finished by then kept."""
+    if not signals.installed():  # the console script installs it before importing this
+        signals.install()
     try:
+        signals.release()
         args = build_parser().parse_args(argv)
         return args.func(args)
     except UsageError as exc:
         print(f"apf-highway: error: {exc}", file=sys.stderr)
         return 2
+    except RunError as exc:
+        print(f"apf-highway: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("apf-highway: interrupted; finished episodes are kept", file=sys.stderr)
         return 130

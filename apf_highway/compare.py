@@ -92,8 +92,11 @@ def load_rows(path) -> list[dict]:
                 raise UsageError(f"{path} holds no results.sqlite")
             from apf_highway.store import ResultsStore
 
-            with ResultsStore(db) as store:
-                return store.rows("ok")
+            with ResultsStore(db, readonly=True) as store:
+                rows = store.rows("ok")
+            if not rows:
+                raise UsageError(f"{db} holds no finished episodes")
+            return rows
         with open(path, newline="") as fh:
             rows = list(csv.DictReader(fh))
     except (OSError, UnicodeDecodeError, sqlite3.Error, csv.Error) as exc:

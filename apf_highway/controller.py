@@ -45,6 +45,7 @@ from apf_highway.scene import (
     ObservationError,
     Scene,
     build_scene,
+    check_finite,
     straight_scene,
 )
 
@@ -152,8 +153,13 @@ class APFController:
         made when asked for; on a new road or a curved one the scene is built in Python and
         `decide` runs.
         """
+        if self.tracker is None:
+            raise RuntimeError("APFController.act() before reset(env): call reset with the "
+                               "freshly reset env first")
         obs = np.ascontiguousarray(obs, dtype=np.float64)
         readable = obs.ndim == 2 and obs.shape[1] == len(FEATURES)
+        if readable:
+            check_finite(obs)
         if self.route is not None:
             accel, steering = self._route_act(obs, readable)
         else:

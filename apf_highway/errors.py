@@ -1,4 +1,5 @@
-"""Errors the CLI turns into exit codes: `UsageError` -> 2 (bad input), anything else -> 1."""
+"""Errors the CLI turns into exit codes: `UsageError` -> 2 (bad input), anything else -> 1
+(`RunError` with its one line as it is, others with their type's name)."""
 
 
 class UsageError(ValueError):
@@ -6,3 +7,8 @@ class UsageError(ValueError):
 
     The message is one line that names the bad value and what is allowed.
     """
+
+
+class RunError(RuntimeError):
+    """A failure that is not the user's input: a store locked by another process, a read-only
+    disk, a cluster that does not answer. The message is one line that names the cause."""

@@ -17,6 +17,7 @@ import numpy as np
 
 from apf_highway.compare import COLUMNS as COMPARE_COLUMNS
 from apf_highway.compare import DEFAULT_BASELINE, paired_comparisons
+from apf_highway.errors import UsageError
 from apf_highway.stats import mean_interval, wilson_interval
 
 EPISODE_COLUMNS = ("controller", "env", "seed", "density", "params", "crashed", "offroad",
@@ -44,6 +45,25 @@ SUMMARY_COLUMNS = ("controller", "env", "density", "params", "episodes", "collis
                    "route_progress_m", "cars_passed")
 
 
+def check_out_dir(path, flag: str = "--out") -> Path:
+    """An output folder checked before anything runs: named, and neither a file, nor a symlink
+    to nothing, nor inside a file. UsageError otherwise; the folder is made when first
+    written."""
+    text = str(path)
+    if not text.strip():
+        raise UsageError(f"{flag} '' names no folder")
+    out = Path(text)
+    if out.is_symlink() and not out.exists():
+        raise UsageError(f"{flag} {text!r} is a symlink to {os.readlink(out)!r}, which does not "
+                         "exist")
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{flag} {text!r} is a file, not a folder")
+    above = next((p for p in out.parents if p.exists()), None)
+    if above is not None and not above.is_dir():
+        raise UsageError(f"{flag} {text!r} is inside {str(above)!r}, which is a file")
+    return out
+
+
 def _file_mode() -> int:
     """The mode a new file gets under the process's umask (mkstemp's own is 0600)."""
     umask = os.umask(0)
@@ -51,9 +71,10 @@ def _file_mode() -> int:
     return 0o666 & ~umask
 
 
-def _atomic(path: Path, suffix: str, write) -> None:
-    """write(temporary path) in the same folder, then rename it over `path`; the temporary file
-    is removed when writing fails (a full disk, an interrupt)."""
+def atomic_write(path: Path, suffix: str, write) -> None:
+    """write(temporary path) in the same folder, then rename it over `path` with the mode a new
+    file gets (`_file_mode`); the temporary file is removed when writing fails (a full disk, an
+    interrupt)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
     os.close(fd)
@@ -71,11 +92,11 @@ def atomic_write_text(path: Path, text: str) -> None:
         with open(tmp, "w", newline="") as fh:
             fh.write(text)
 
-    _atomic(path, ".tmp", write)
+    atomic_write(path, ".tmp", write)
 
 
 def atomic_save_figure(fig, path: Path) -> None:
-    _atomic(path, ".png", lambda tmp: fig.savefig(tmp, dpi=110, bbox_inches="tight"))
+    atomic_write(path, ".png", lambda tmp: fig.savefig(tmp, dpi=110, bbox_inches="tight"))
 
 
 def csv_text(rows: list[dict], columns: tuple[str, ...]) -> str:

@@ -12,6 +12,7 @@ import functools
 import math
 import os
 import tomllib
+from dataclasses import dataclass
 
 import gymnasium as gym
 import highway_env  # noqa: F401  (registers the envs)
@@ -69,7 +70,19 @@ def controller_config(policy_frequency: int | None = None, env_id: str | None = 
     see_behind, `OBSERVED_VEHICLES` rows of `scene.FEATURES`) and ContinuousAction over
     `ACCELERATION_RANGE_MPS2` (lateral only on racetrack-v0, as the env's own). policy_frequency
     [Hz], when given, must divide the env's simulation frequency (highway-env silently slows or
-    freezes the world otherwise)."""
+    freezes the world otherwise): UsageError when it is not a positive integer, or, with
+    `env_id`, does not divide that env's default simulation frequency."""
+    if policy_frequency is not None:
+        if isinstance(policy_frequency, bool) or not isinstance(policy_frequency, int | np.integer
+                                                                ) or policy_frequency < 1:
+            raise UsageError(f"policy_frequency={policy_frequency!r} must be an integer >= 1 "
+                             "[Hz]")
+        if env_id is not None:
+            sim_hz = simulation_frequency(env_id)
+            if sim_hz % policy_frequency:
+                raise UsageError(f"policy_frequency={policy_frequency!r} must divide "
+                                 f"{env_id}'s simulation frequency {sim_hz} Hz (highway-env "
+                                 "silently slows or freezes the world otherwise)")
     action = {"type": "ContinuousAction", "acceleration_range": list(ACCELERATION_RANGE_MPS2)}
     if env_id == "racetrack-v0":
         action.update(longitudinal=False, lateral=True)
@@ -91,15 +104,72 @@ def parse_env_value(text: str):
     anything that is not one is the text itself."""
     try:
         return tomllib.loads(f"value = {text}")["value"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         return str(text)
+
+
+@dataclass(frozen=True)
+class ConfigRange:
+    """What a numeric highway-env config key may be: an integer or any finite number, within
+    lo (excluded when strict) and hi."""
+
+    integer: bool = False
+    lo: float | None = None
+    hi: float | None = None
+    strict: bool = False
+
+    def text(self) -> str:
+        parts = ["an integer" if self.integer else "a number"]
+        if self.lo is not None:
+            parts.append(f"{'>' if self.strict else '>='} {self.lo:g}")
+        if self.hi is not None:
+            parts.append(f"<= {self.hi:g}")
+        return " ".join(parts[:1]) + (" " + " and ".join(parts[1:]) if parts[1:] else "")
+
+    def admits(self, value) -> bool:
+        if isinstance(value, bool) or not isinstance(value, int if self.integer else int | float):
+            return False
+        low = self.lo is None or (value > self.lo if self.strict else value >= self.lo)
+        return low and (self.hi is None or value <= self.hi)
+
+
+CONFIG_RANGES = {
+    "lanes_count": ConfigRange(integer=True, lo=1),
+    "vehicles_count": ConfigRange(integer=True, lo=0),
+    "initial_vehicle_count": ConfigRange(integer=True, lo=0),
+    "controlled_vehicles": ConfigRange(integer=True, lo=1, hi=1),
+    "initial_lane_id": ConfigRange(integer=True, lo=0),
+    "policy_frequency": ConfigRange(integer=True, lo=1),
+    "simulation_frequency": ConfigRange(integer=True, lo=1),
+    "screen_width": ConfigRange(integer=True, lo=1),
+    "screen_height": ConfigRange(integer=True, lo=1),
+    "duration": ConfigRange(lo=0, strict=True),
+    "vehicles_density": ConfigRange(lo=0, strict=True),
+    "ego_spacing": ConfigRange(lo=0, strict=True),
+    "spawn_probability": ConfigRange(lo=0, hi=1),
+    "scaling": ConfigRange(lo=0, strict=True),
+}
+"""The numeric config keys of the supported envs whose values the env cannot build outside a
+range (every other numeric key: any finite number). controlled_vehicles: the controller drives
+one ego."""
+ENV_CONFIG_RANGES = {
+    "exit-v0": {"lanes_count": ConfigRange(integer=True, lo=2)},
+    "roundabout-v0": {"incoming_vehicle_destination": ConfigRange(integer=True, lo=0, hi=2)},
+}
+"""Ranges of one env's own: exit-v0 spawns its cars on every lane but the exit's (1 lane: no
+lane to spawn on), roundabout-v0 picks the incoming car's exit from a list of 3."""
 
 
 def check_env_config(env_id: str, env_config: dict) -> dict:
     """`env_config` checked against `env_id`'s own `default_config()`: known keys only (with a
     suggestion), none the controller depends on (`PROTECTED_KEYS`), each value of the default's
-    type; UsageError otherwise. Returns it with CLI strings read as values (`parse_env_value`)."""
+    type and within the range the env can build (`CONFIG_RANGES`, `ENV_CONFIG_RANGES`; a list as
+    long as its default), `initial_lane_id` below `lanes_count`, the policy frequency dividing
+    the simulation frequency, `other_vehicles_type` a class that imports; UsageError (one line
+    naming the key, the value and what is allowed) otherwise. Returns it with CLI strings read
+    as values (`parse_env_value`)."""
     base = default_config(env_id)
+    ranges = {**CONFIG_RANGES, **ENV_CONFIG_RANGES.get(env_id, {})}
     out = {}
     for key, raw in env_config.items():
         if key in PROTECTED_KEYS:
@@ -110,13 +180,41 @@ def check_env_config(env_id: str, env_config: dict) -> dict:
             raise UsageError(f"unknown {env_id} config key {key!r}; {hint}")
         value = parse_env_value(raw) if isinstance(raw, str) else raw
         default = base[key]
+        where = f"{env_id} config {key}={value!r}"
         if not _same_kind(value, default):
-            raise UsageError(f"{env_id} config {key}={value!r} must be like its default "
-                             f"{default!r}")
+            raise UsageError(f"{where} must be like its default {default!r}")
         if isinstance(value, float) and not math.isfinite(value):
-            raise UsageError(f"{env_id} config {key}={value!r} is not finite")
+            raise UsageError(f"{where} is not finite")
+        if key in ranges and value is not None and not ranges[key].admits(value):
+            raise UsageError(f"{where} is not allowed; allowed: {ranges[key].text()}")
+        if isinstance(default, list) and len(value) != len(default):
+            raise UsageError(f"{where} must have {len(default)} items, as its default "
+                             f"{default!r}")
         out[key] = value
+    _check_relations(env_id, {**base, **out}, out)
     return out
+
+
+def _check_relations(env_id: str, config: dict, given: dict) -> None:
+    """The checks between keys of `check_env_config` on the merged config."""
+    lane_id, lanes = config.get("initial_lane_id"), config.get("lanes_count")
+    if lane_id is not None and lanes is not None and lane_id >= lanes:
+        raise UsageError(f"{env_id} config initial_lane_id={lane_id!r} is out of range; "
+                         f"allowed: 0 to {lanes - 1} (lanes_count={lanes})")
+    policy_hz, sim_hz = config["policy_frequency"], config["simulation_frequency"]
+    if ("policy_frequency" in given or "simulation_frequency" in given) and sim_hz % policy_hz:
+        raise UsageError(f"{env_id} config policy_frequency={policy_hz!r} must divide "
+                         f"simulation_frequency={sim_hz!r} (highway-env silently slows or "
+                         "freezes the world otherwise)")
+    if "other_vehicles_type" in given:
+        from highway_env import utils
+
+        try:
+            utils.class_from_path(given["other_vehicles_type"])
+        except (ImportError, AttributeError, ValueError):
+            raise UsageError(f"{env_id} config other_vehicles_type="
+                             f"{given['other_vehicles_type']!r} names no class that imports "
+                             "(e.g. 'highway_env.vehicle.behavior.IDMVehicle')") from None
 
 
 def _same_kind(value, default) -> bool:
@@ -126,6 +224,8 @@ def _same_kind(value, default) -> bool:
         return isinstance(value, bool) and isinstance(default, bool)
     if isinstance(default, int | float):
         return isinstance(value, int | float)
+    if isinstance(default, list) and isinstance(value, list):
+        return all(_same_kind(v, d) for v, d in zip(value, default, strict=False))
     return isinstance(value, type(default))
 
 
@@ -154,7 +254,7 @@ def make_env(env_id: str, density: float | None = None, render: bool = False,
     if policy_hz <= 0 or sim_hz <= 0 or sim_hz % policy_hz:
         raise UsageError(f"policy frequency {policy_hz} Hz must divide {env_id}'s simulation "
                          f"frequency {sim_hz} Hz")
-    config = {**extra, **controller_config(policy_hz, env_id)}
+    config = {**extra, **controller_config(env_id=env_id), "policy_frequency": policy_hz}
     if density is not None:
         if not (density > 0 and math.isfinite(density)):
             raise UsageError(f"--density {density!r} must be a finite number > 0")

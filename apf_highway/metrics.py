@@ -61,7 +61,10 @@ class EpisodeMetrics:
     overtook: bool
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The metrics as plain Python values (bool, int, float; never a numpy scalar), so
+        that json, csv and sqlite take them as they are."""
+        return {k: v.item() if isinstance(v, np.generic) else v
+                for k, v in asdict(self).items()}
 
 
 class MetricsRecorder:

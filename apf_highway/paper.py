@@ -37,8 +37,10 @@ def load_scenarios(path: Path | None = None) -> dict:
             return tomllib.load(fh)
     except OSError as exc:
         raise UsageError(f"cannot read scenario file {path}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise UsageError(f"malformed scenario file {path}: {exc}") from None
+    except RecursionError:  # tomllib recurses once per nesting level
+        raise UsageError(f"malformed scenario file {path}: nested too deep") from None
 
 
 MAX_STEPS = 1_000_000

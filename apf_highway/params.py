@@ -390,7 +390,7 @@ def _coerce(dotted: str, raw: Any, ftype: Any) -> Any:
     if isinstance(raw, bool):
         raise UsageError(f"{dotted}={raw!r} is not a number; allowed: a finite number")
     try:
-        return float(raw)
+        return float(raw) + 0.0  # + 0.0: -0 is 0, one value and one stored key
     except (TypeError, ValueError):
         raise UsageError(f"{dotted}={raw!r} is not a number; allowed: a finite number") from None
 
@@ -403,6 +403,19 @@ def normalise_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
         section, key = split_key(dotted)
         out[dotted] = _coerce(dotted, raw, _field_types()[section][key])
     return out
+
+
+def default_value(dotted: str) -> Any:
+    """The default of parameter `section.key`."""
+    section, key = split_key(dotted)
+    return getattr(getattr(Params(), section), key)
+
+
+def differing_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
+    """`normalise_overrides` without the keys set to their default: what makes a run's
+    parameters differ from the defaults (the results store's `params`), so that
+    `--set field.kv=0.4` with 0.4 the default is the same experiment as no `--set`."""
+    return {k: v for k, v in normalise_overrides(overrides).items() if v != default_value(k)}
 
 
 def parse_assignment(text: str) -> tuple[str, str]:

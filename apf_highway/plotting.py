@@ -81,11 +81,12 @@ def sweep_figure(summary: list[dict], key: str):
                ("min_ttc_s", "median min TTC [s]"), ("rms_jerk_mps3", "RMS jerk [m/s^3]"),
                ("lane_changes", "lane changes / episode")]
     fig, axes = subplots(1, len(metrics), figsize=(4 * len(metrics), 3.4))
+    from apf_highway.params import default_value
+
     lines = defaultdict(list)
-    for s in summary:
-        value = json.loads(s["params"]).get(key)
-        if value is not None:
-            lines[(s["controller"], s["env"], s["density"])].append((float(value), s))
+    for s in summary:  # a row at the default value stores no override for it
+        value = json.loads(s["params"]).get(key, default_value(key))
+        lines[(s["controller"], s["env"], s["density"])].append((float(value), s))
     for (controller, env, density), pts in sorted(lines.items()):
         pts.sort(key=lambda p: p[0])
         x = [p[0] for p in pts]

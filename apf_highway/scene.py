@@ -82,13 +82,29 @@ def read_observation(obs: np.ndarray, features: tuple[str, ...] = FEATURES
     if features != FEATURES:
         obs = obs[:, [features.index(name) for name in FEATURES]]
     ego = obs[0]
-    if not np.isfinite(ego).all() or not ego[0] > PRESENCE_MIN:
+    check_finite(obs)
+    if not ego[0] > PRESENCE_MIN:
         raise ObservationError("the ego row of the observation is missing or not finite")
     others = obs[1:]
-    others = others[(others[:, 0] > PRESENCE_MIN) & np.isfinite(others).all(axis=1)]
+    others = others[others[:, 0] > PRESENCE_MIN]
     ego_p, ego_v = ego[1:3], ego[3:5]
     heading = math.atan2(ego[6], ego[5])
     return ego_p, ego_v, others[:, 1:3] + ego_p, others[:, 3:5] + ego_v, heading
+
+
+def check_finite(obs: np.ndarray) -> None:
+    """Refuse a non-finite value in a row that is present (presence above `PRESENCE_MIN`, or
+    itself not finite): ObservationError naming the row and feature. A car with a NaN speed is
+    an error of the observation, never a car that is not there. Absent rows may hold anything.
+    obs: (n, len(FEATURES)) in `FEATURES` order."""
+    if math.isfinite(float(obs.sum())):  # the common case, one pass
+        return
+    bad = ~np.isfinite(obs) & ~(obs[:, :1] <= PRESENCE_MIN)
+    if bad.any():
+        i, j = (int(k) for k in np.argwhere(bad)[0])
+        who = "the ego row" if i == 0 else f"row {i} (a present car)"
+        raise ObservationError(f"{who} of the observation has {FEATURES[j]} = {obs[i, j]}; "
+                               "every feature of a present row must be finite")
 
 
 class Road(NamedTuple):

@@ -3,15 +3,22 @@
 Rows are keyed by (controller, env, density, params, seed); `params` is the canonical JSON of the
 overrides that differ from the defaults. A rerun skips keys that are done; an episode that raised
 is stored with status 'failed' and its error, and is retried by the next run.
+
+A store that another process holds locked is waited for (`LOCK_WAIT_S`, a signal stops the wait
+at once), then refused with `StoreError` naming the lock; `ResultsStore(path, readonly=True)`
+reads without writing anything (`compare`, `report`).
 """
 
 from __future__ import annotations
 
 import json
 import sqlite3
+import time
 from pathlib import Path
+from urllib.parse import quote
 
-from apf_highway.errors import UsageError
+from apf_highway import signals
+from apf_highway.errors import RunError, UsageError
 from apf_highway.metrics import EpisodeMetrics
 
 TOOL = "apf-highway"
@@ -30,32 +37,89 @@ CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 """
 
 
+LOCK_WAIT_S = 30.0
+"""How long a command waits for a store that another process holds locked [s]."""
+_LOCK_POLL_S = 0.05
+"""sqlite's own busy wait per try [s]; between tries a signal can stop the wait."""
+
+
+class StoreError(RunError):
+    """A store that cannot be used for a reason that is not the user's input: locked by
+    another process, or on a read-only file system (exit 1)."""
+
+
 def canonical_params(overrides: dict) -> str:
     """Stable text of a parameter override dict (sorted keys, floats as floats)."""
     return json.dumps({k: overrides[k] for k in sorted(overrides)}, separators=(",", ":"))
 
 
 class ResultsStore:
-    """sqlite3 store in DIR/results.sqlite. Use as a context manager or call close()."""
+    """sqlite3 store in DIR/results.sqlite. Use as a context manager or call close().
 
-    def __init__(self, path: Path) -> None:
+    readonly: open an existing store for reading only (no folder, table or row is created);
+    UsageError when `path` is missing or not a store of ours."""
+
+    def __init__(self, path: Path, readonly: bool = False) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.db = sqlite3.connect(self.path, timeout=30)
+        self.readonly = readonly
+        if readonly:
+            if not self.path.is_file():
+                raise UsageError(f"{self.path} is not a results store (no such file)")
+            uri = f"file:{quote(str(self.path.resolve()))}?mode=ro"
+            self.db = sqlite3.connect(uri, uri=True, timeout=_LOCK_POLL_S)
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.db = sqlite3.connect(self.path, timeout=_LOCK_POLL_S)
         try:
-            tables = {r[0] for r in self.db.execute(
-                "SELECT name FROM sqlite_master WHERE type = 'table'")}
-        except sqlite3.DatabaseError:
+            self._open()
+        except BaseException:
             self.db.close()
-            raise UsageError(f"{self.path} is not an apf-highway results store") from None
-        if tables and not ({"episodes", "meta"} <= tables and self._is_ours()):
-            self.db.close()
+            raise
+
+    def _open(self) -> None:
+        try:
+            tables = {r[0] for r in self._run(lambda: self.db.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'").fetchall())}
+        except sqlite3.DatabaseError as exc:
+            if isinstance(exc, sqlite3.OperationalError):
+                raise
+            raise UsageError(f"{self.path} is not an apf-highway results store "
+                             f"({exc})") from None
+        if self.readonly and not tables:
+            raise UsageError(f"{self.path} is not an apf-highway results store (it is empty)")
+        if tables and not ({"episodes", "meta"} <= tables and self._run(self._is_ours)):
             raise UsageError(f"{self.path} holds another program's tables "
                              f"({', '.join(sorted(tables))}); use another --out")
-        self.db.executescript(_SCHEMA)
-        self._add_missing_columns()
-        self.db.execute("INSERT OR IGNORE INTO meta VALUES ('tool', ?)", (TOOL,))
-        self.db.commit()
+        if self.readonly:
+            return
+        self._run(lambda: self.db.executescript(_SCHEMA))
+        self._run(self._add_missing_columns)
+        self._run(lambda: (self.db.execute("INSERT OR IGNORE INTO meta VALUES ('tool', ?)",
+                                           (TOOL,)), self.db.commit()))
+
+    def _run(self, operation):
+        """operation() with the store's lock waited for: a try every `_LOCK_POLL_S` for up to
+        `LOCK_WAIT_S`, a signal honoured between tries; StoreError when the lock is still held,
+        or when the file cannot be written (read-only)."""
+        deadline = time.monotonic() + LOCK_WAIT_S
+        while True:
+            try:
+                return operation()
+            except sqlite3.OperationalError as exc:
+                text = str(exc)
+                if "locked" not in text and "busy" not in text:
+                    if "readonly" in text or "read-only" in text:
+                        raise StoreError(f"{self.path} cannot be written ({text}); use an "
+                                         "--out on a writable disk") from None
+                    raise StoreError(f"{self.path}: {text}") from None
+                if self.db.in_transaction:
+                    self.db.rollback()
+                if time.monotonic() >= deadline:
+                    raise StoreError(f"{self.path} is locked by another process (waited "
+                                     f"{LOCK_WAIT_S:.0f} s); let it finish or use another "
+                                     "--out") from None
+                signals.check()
+                time.sleep(_LOCK_POLL_S)
 
     def _add_missing_columns(self) -> None:
         """A store written before a metric existed gets its column (empty); `done_keys` then
@@ -79,19 +143,20 @@ class ResultsStore:
         self.db.close()
 
     def get_meta(self, key: str) -> str | None:
-        row = self.db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        row = self._run(lambda: self.db.execute("SELECT value FROM meta WHERE key = ?",
+                                                (key,)).fetchone())
         return row[0] if row else None
 
     def set_meta(self, key: str, value: str) -> None:
-        self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, value))
-        self.db.commit()
+        self._run(lambda: (self.db.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)",
+                                           (key, value)), self.db.commit()))
 
     def done_keys(self) -> set[tuple]:
         """Keys of the episodes finished with every metric column filled."""
         complete = " AND ".join(f"{c} IS NOT NULL" for c in METRIC_COLUMNS)
-        rows = self.db.execute(
+        rows = self._run(lambda: self.db.execute(
             f"SELECT {', '.join(KEY_COLUMNS)} FROM episodes WHERE status = 'ok' AND {complete}"
-        ).fetchall()
+        ).fetchall())
         return {tuple(r) for r in rows}
 
     def record(self, key: tuple, metrics: EpisodeMetrics | None, error: str | None = None
@@ -103,17 +168,24 @@ class ResultsStore:
             values = [float(d[c]) for c in METRIC_COLUMNS]
         status = "ok" if error is None else "failed"
         cols = (*KEY_COLUMNS, "status", "error", *METRIC_COLUMNS)
-        self.db.execute(
+        self._run(lambda: (self.db.execute(
             f"INSERT OR REPLACE INTO episodes ({', '.join(cols)}) "
-            f"VALUES ({', '.join('?' * len(cols))})", (*key, status, error, *values))
-        self.db.commit()
+            f"VALUES ({', '.join('?' * len(cols))})", (*key, status, error, *values)),
+            self.db.commit()))
 
     def rows(self, status: str = "ok") -> list[dict]:
-        """Episodes of a status; 'ok' rows only with every metric column filled."""
-        complete = "".join(f" AND {c} IS NOT NULL" for c in METRIC_COLUMNS) if (
+        """Episodes of a status; 'ok' rows only with every metric column filled (of those the
+        store has: a store read read-only may predate a metric)."""
+        have = {r[1] for r in self._run(lambda: self.db.execute(
+            "PRAGMA table_info(episodes)").fetchall())}
+        complete = "".join(f" AND {c} IS NOT NULL" for c in METRIC_COLUMNS if c in have) if (
             status == "ok") else ""
-        cur = self.db.execute(
-            f"SELECT * FROM episodes WHERE status = ?{complete} ORDER BY controller, env, "
-            "density, params, seed", (status,))
-        names = [c[0] for c in cur.description]
-        return [dict(zip(names, r, strict=True)) for r in cur.fetchall()]
+
+        def select():
+            cur = self.db.execute(
+                f"SELECT * FROM episodes WHERE status = ?{complete} ORDER BY controller, env, "
+                "density, params, seed", (status,))
+            return [c[0] for c in cur.description], cur.fetchall()
+
+        names, rows = self._run(select)
+        return [dict(zip(names, r, strict=True)) for r in rows]

@@ -9,7 +9,6 @@ transform, the total obstacle force on the ego as an arrow, and a text panel.
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from PIL import Image, ImageDraw
 from apf_highway import fields
 from apf_highway.episode import EpisodeSpec, run_episode
 from apf_highway.errors import UsageError
+from apf_highway.exports import atomic_write
 from apf_highway.highway import simulation_frequency
 
 FORCE_PX_PER_UNIT = 12.0
@@ -107,34 +107,29 @@ def check_video_path(path: Path) -> Path:
 
 
 def write_video(path: Path, frames, fps: int) -> None:
-    """Write frames to `path` (.mp4 through imageio-ffmpeg's own ffmpeg, or .gif) atomically: a
-    temporary file in the same folder, renamed over `path` only once it is complete, so an
-    interrupted or failed write leaves any earlier file of that name as it was."""
+    """Write frames to `path` (.mp4 through imageio-ffmpeg's own ffmpeg, or .gif) atomically
+    (`exports.atomic_write`: a temporary file renamed over `path` once complete, with the mode of
+    any new file), so an interrupted or failed write leaves any earlier file of that name as
+    it was."""
+    path = check_video_path(path)
+    atomic_write(path, path.suffix, lambda tmp: _encode(tmp, frames, fps))
+
+
+def _encode(path: str, frames, fps: int) -> None:
+    """Encode frames into `path`; the writer is closed normally (ffmpeg lets go of the file)
+    before an error from the frames is raised."""
     import imageio.v2 as imageio
 
-    path = check_video_path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    error = None
+    if path.lower().endswith(".gif"):
+        writer = imageio.get_writer(path, mode="I", duration=1000 / fps, loop=0)
+    else:
+        writer = imageio.get_writer(path, fps=fps, macro_block_size=1, codec="libx264",
+                                    quality=6, ffmpeg_log_level="error")
     try:
-        if path.suffix.lower() == ".gif":
-            writer = imageio.get_writer(tmp, mode="I", duration=1000 / fps, loop=0)
-        else:
-            writer = imageio.get_writer(tmp, fps=fps, macro_block_size=1, codec="libx264",
-                                        quality=6, ffmpeg_log_level="error")
-        try:
-            for frame in frames:
-                writer.append_data(frame)
-        except BaseException as exc:  # noqa: BLE001 - re-raised below, after the cleanup
-            error = exc
-        finally:
-            writer.close()  # a normal close, which waits for ffmpeg to let go of the file
-    except BaseException as exc:  # noqa: BLE001
-        error = error or exc
-    if error is not None:
-        Path(tmp).unlink(missing_ok=True)
-        raise error
-    os.replace(tmp, path)
+        for frame in frames:
+            writer.append_data(frame)
+    finally:
+        writer.close()
 
 
 def record_episode(spec: EpisodeSpec, path: Path, overlay: bool = True):

@@ -185,12 +185,13 @@ def test_observation_frame_matches_the_lane_objects():
     ego_sd, ego_v, obs_sd, obs_v, position, heading, spd = observation_frame(
         obs, np.asarray(lane.start, float), np.asarray(lane.direction, float),
         np.asarray(lane.direction_lateral, float))
-    ego_p, ego_vw, obs_p, obs_vw, ref_heading = read_observation(obs)
+    # the Python reader refuses the NaN row (the controller checks before the kernel runs)
+    ego_p, ego_vw, obs_p, obs_vw, ref_heading = read_observation(np.delete(obs, 2, axis=0))
     ref_sd, ref_v = to_lane_frame(lane, np.vstack([ego_p, obs_p]), np.vstack([ego_vw, obs_vw]))
     np.testing.assert_allclose(np.vstack([ego_sd, obs_sd]), ref_sd, atol=1e-12)
     np.testing.assert_allclose(np.vstack([ego_v, obs_v]), ref_v, atol=1e-12)
     np.testing.assert_allclose(ego_sd, lane.local_coordinates(ego_p), atol=1e-12)
-    assert obs_sd.shape == (2, 2)  # the NaN row and the absent row are dropped
+    assert obs_sd.shape == (2, 2)  # the kernel drops the NaN row and the absent row
     assert heading == pytest.approx(ref_heading) and spd == pytest.approx(np.hypot(24.0, 9.0))
     np.testing.assert_array_equal(position, ego_p)
 

@@ -20,10 +20,10 @@ from apf_highway.scene import ObservationError, read_observation
 EGO_S = 100.0
 
 
-def test_observation_rows_with_nan_are_dropped_and_ego_nan_is_an_error():
+def test_absent_rows_are_dropped_and_a_non_finite_present_row_is_an_error():
     obs = np.array([[1, 100.0, 4.0, 25.0, 0.0, 1.0, 0.0],
                     [1, 20.0, 0.0, -3.0, 0.0, 1.0, 0.0],
-                    [1, np.nan, 0.0, 0.0, 0.0, 1.0, 0.0],
+                    [0, np.nan, 0.0, 0.0, 0.0, 1.0, 0.0],  # absent: anything goes
                     [0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
     ego_p, ego_v, obs_p, obs_v, heading = read_observation(obs)
     np.testing.assert_allclose(obs_p, [[120.0, 4.0]])
@@ -31,6 +31,10 @@ def test_observation_rows_with_nan_are_dropped_and_ego_nan_is_an_error():
     bad = obs.copy()
     bad[0, 1] = np.inf
     with pytest.raises(ObservationError, match="ego row"):
+        read_observation(bad)
+    bad = obs.copy()
+    bad[1, 3] = np.nan
+    with pytest.raises(ObservationError, match="row 1 .* vx = nan"):
         read_observation(bad)
     with pytest.raises(ObservationError, match="features"):
         read_observation(obs[:, :5])
