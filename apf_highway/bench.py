@@ -341,7 +341,8 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
     """Run every episode of `exp` not yet in out/results.sqlite, then write the exports (with
     the paired comparisons against `baseline`, see `check_baseline`).
 
-    Returns counts: {'total', 'skipped', 'ran', 'failed', 'wall_s'}.
+    Returns counts: {'total', 'skipped', 'ran', 'failed', 'wall_s'} and the summary rows
+    ('summary', `exports.summarise`).
     """
     from apf_highway.exports import check_out_dir, write_exports
 
@@ -380,9 +381,9 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
             failed += error is not None
             progress.step(error is not None)
         wall = time.monotonic() - t0
-        write_exports(store, out, exp, baseline)
+        summary = write_exports(store, out, exp, baseline)
     return {"total": total, "skipped": total - len(todo), "ran": len(todo), "failed": failed,
-            "wall_s": wall}
+            "wall_s": wall, "summary": summary}
 
 
 def _worker_init() -> None:

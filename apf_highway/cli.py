@@ -154,9 +154,10 @@ def cmd_bench(args) -> int:
                        baseline=args.baseline or options.get("baseline"))
     print(f"{result['ran']} episodes run, {result['skipped']} already done, "
           f"{result['failed']} failed, {result['wall_s']:.1f} s; tables in {args.out}")
-    summary = Path(args.out) / "summary.md"
-    if summary.exists() and not args.quiet:
-        print(summary.read_text(), end="")
+    if result["summary"] and not args.quiet:  # the short table; summary.md has every column
+        from apf_highway.report import short_markdown
+
+        print(short_markdown(result["summary"]), end="")
     if result["failed"]:
         print(f"apf-highway: {result['failed']} episodes failed; their errors are in "
               f"{Path(args.out) / 'failures.csv'}", file=sys.stderr)
@@ -199,6 +200,26 @@ def cmd_compare(args) -> int:
         atomic_write_text(out / "compare.csv", csv_text(compared, COLUMNS))
         atomic_write_text(out / "compare.md", compare_markdown(compared))
     print(compare_markdown(compared), end="")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from apf_highway import report
+
+    if args.publish:
+        files = [Path(f) for f in args.folders] or report.published_files(Path.cwd())
+        for path in files:
+            if not path.is_file():
+                raise UsageError(f"--publish {str(path)!r} is not a Markdown file")
+        changed = (report.stale_tables if args.check else report.publish)(files)
+        for path, spec in changed:
+            print(f"{path}: {'stale' if args.check else 'rewritten'}: {spec}")
+        return 1 if args.check and changed else 0
+    if not args.folders or not args.out:
+        raise UsageError("report needs result folders and --out (or --publish [FILE ...])")
+    videos = Path(args.videos) if args.videos else None
+    for path in report.write_report([Path(f) for f in args.folders], Path(args.out), videos):
+        print(path)
     return 0
 
 
@@ -291,6 +312,22 @@ def build_parser() -> argparse.ArgumentParser:
     co.add_argument("--baseline", default="centred-ellipse", help="default: centred-ellipse")
     co.add_argument("--out", help="also write compare.csv and compare.md into this folder")
     co.set_defaults(func=cmd_compare)
+
+    re_ = sub.add_parser("report", help="tables and plots of result folders: Markdown + HTML",
+                         description="Write OUT/report.md and a self-contained OUT/report.html "
+                                     "(tables, figures, links to clips) from the stored results "
+                                     "of each folder (a bench --out or a folder with its "
+                                     "episodes.csv); or, with --publish, rewrite the marked "
+                                     "tables of Markdown files (default: README.md and "
+                                     "docs/*.md) from the folders they name.")
+    re_.add_argument("folders", nargs="*", help="result folders (with --publish: Markdown files)")
+    re_.add_argument("--out", help="report folder")
+    re_.add_argument("--videos", default="videos", help="clips to link (default: videos)")
+    re_.add_argument("--publish", action="store_true",
+                     help="rewrite the marked tables of Markdown files from their stores")
+    re_.add_argument("--check", action="store_true",
+                     help="with --publish: rewrite nothing, list stale tables, exit 1 if any")
+    re_.set_defaults(func=cmd_report)
 
     pa = sub.add_parser("paper", help="reproduce the paper's Figures 2-6 with metrics",
                         description="Run the point-robot scenarios of the paper (packaged; "

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 
+from apf_highway.metrics import applies
 from apf_highway.stats import mcnemar_exact_p, mean_interval, signed_rank_p
 
 DEFAULT_BASELINE = "centred-ellipse"
@@ -31,8 +32,8 @@ COLUMNS = ("controller", "baseline", "env", "density", "params", "metric", "test
 
 def paired_comparisons(rows: list[dict], baseline: str = DEFAULT_BASELINE) -> list[dict]:
     """Rows of `COLUMNS` for every controller against `baseline` (see the module docstring).
-    Metrics missing from the rows (an older store) are skipped; a group without the baseline
-    gives nothing."""
+    Metrics missing from the rows (an older store) or that do not apply to the env
+    (`metrics.applies`) are skipped; a group without the baseline gives nothing."""
     groups: dict[tuple, dict[str, dict[int, dict]]] = defaultdict(lambda: defaultdict(dict))
     for r in rows:
         groups[(r["env"], float(r["density"]), r["params"])][r["controller"]][int(r["seed"])] = r
@@ -49,7 +50,8 @@ def paired_comparisons(rows: list[dict], baseline: str = DEFAULT_BASELINE) -> li
             key = {"controller": controller, "baseline": baseline, "env": env,
                    "density": density, "params": params}
             for metric in CONTINUOUS + EVENTS:
-                if not all(_has(a, metric) and _has(b, metric) for a, b in pairs):
+                if not applies(metric, env) or not all(
+                        _has(a, metric) and _has(b, metric) for a, b in pairs):
                     continue
                 out.append({**key, **_compare(metric, pairs)})
     return out

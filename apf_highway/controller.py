@@ -229,7 +229,7 @@ class APFController:
     def decide(self, scene: Scene) -> Decision:
         """One policy step for a scene built in Python (curved roads): commands and the
         advanced episode state."""
-        result = step.control_step(lane_scene(scene, self.params.controller.tau_pursuit_s),
+        result = step.control_step(lane_scene(scene, self.params.steering.tau_pursuit_s),
                                    self.config, self.state, *self._records)
         return Decision(result.accel_mps2, result.steering_rad, result.target, self.shape,
                         self.params.field, scene)

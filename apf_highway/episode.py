@@ -36,7 +36,7 @@ def make_driver(name: str, params: Params):
     if name == "idm-mobil":
         from apf_highway.highway import IDMReference
 
-        return IDMReference(params.controller.v_des_mps)
+        return IDMReference(params.following.v_des_mps)
     if name not in SHAPES:
         raise UsageError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
     return APFController(name, params)
@@ -103,3 +103,23 @@ def drive_staged(env_id: str, ego: tuple, cars: list, shape: str, env_config: di
         env.close()
     speeds, s = zip(*seen, strict=True)
     return metrics.crashed, min(speeds), s[-1] - s[0]
+
+
+def step_times(env_id: str, seed: int, shape: str, params: Params | None = None) -> list[float]:
+    """Wall time of every policy step of one episode [s] (the first, which builds the scene's
+    caches, left out), with `params` (default: the defaults)."""
+    from apf_highway.highway import make_env
+
+    env = make_env(env_id)
+    obs, _ = env.reset(seed=seed)
+    driver = APFController(shape, params)
+    driver.reset(env)
+    times, done = [], False
+    while not done:
+        t0 = time.perf_counter()
+        action = driver.act(obs)
+        times.append(time.perf_counter() - t0)
+        obs, _, terminated, truncated, _ = env.step(action)
+        done = terminated or truncated
+    env.close()
+    return times[1:]

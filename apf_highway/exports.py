@@ -18,6 +18,7 @@ import numpy as np
 from apf_highway.compare import COLUMNS as COMPARE_COLUMNS
 from apf_highway.compare import DEFAULT_BASELINE, paired_comparisons
 from apf_highway.errors import UsageError
+from apf_highway.metrics import applies
 from apf_highway.stats import mean_interval, wilson_interval
 
 EPISODE_COLUMNS = ("controller", "env", "seed", "density", "params", "crashed", "offroad",
@@ -150,7 +151,8 @@ def summarise(rows: list[dict]) -> list[dict]:
             "env_step_us": _median(items, "env_step_us"),
             **{f"{name}{part}": value for name, flag in RATES.items()
                for part, value in zip(("_rate", "_ci_low", "_ci_high"),
-                                      _rate(items, flag), strict=True)},
+                                      _rate(items, flag) if applies(flag, env) else NA * 3,
+                                      strict=True)},
             "max_abs_lon_jerk_mps3": _median(items, "max_abs_lon_jerk_mps3"),
             "max_abs_jerk_mps3": _median(items, "max_abs_jerk_mps3"),
             "min_ttc_projected_s": _median(items, "min_ttc_projected_s"),
@@ -160,18 +162,28 @@ def summarise(rows: list[dict]) -> list[dict]:
     return summary
 
 
+NA = ("",)
+"""A summary cell of a metric that does not apply to the env (`metrics.applies`): no value."""
+
+
 def _rate(items, flag) -> tuple[float, float, float]:
     """Share of episodes with `flag` and its Wilson 95 % interval."""
+    if any(r.get(flag, "") == "" for r in items):
+        return (float("nan"),) * 3
     k = sum(int(bool(r[flag])) for r in items)
     return (k / len(items), *wilson_interval(k, len(items)))
 
 
 def _mean(items, key) -> float:
-    return float(np.mean([r[key] for r in items]))
+    """Mean of a column; NaN where rows lack it (an episodes.csv written before it existed)."""
+    values = [r.get(key, "") for r in items]
+    return float("nan") if "" in values else float(np.mean(values))
 
 
 def _median(items, key) -> float:
-    return float(np.median([r[key] for r in items]))
+    """Median of a column; NaN where rows lack it."""
+    values = [r.get(key, "") for r in items]
+    return float("nan") if "" in values else float(np.median(values))
 
 
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:
@@ -204,6 +216,9 @@ def summary_markdown(summary: list[dict]) -> str:
 
 
 def _rate_cell(s: dict, name: str) -> str:
+    """A rate with its interval in percent; a dash where the metric does not apply."""
+    if s[name + "_rate"] == "":
+        return "–"
     return (f"{100 * s[name + '_rate']:.0f} % [{100 * s[name + '_ci_low']:.0f}, "
             f"{100 * s[name + '_ci_high']:.0f}]")
 

@@ -7,7 +7,7 @@ unnormalised, unclipped, sorted, 15 rows) that is about a third of a highway-v0 
 fast road. `FastKinematicObservation` picks the same cars with highway-env's own
 `close_objects_to` and fills the same rows from the same vehicle properties, in the same float64
 arithmetic, so the float32 array it returns is bit for bit highway-env's (checked by
-`experiments/check_fast_road.py`, which compares every observation).
+`apf_highway/tools/check_fast_road.py`, which compares every observation).
 
 Only the configuration the controller uses is answered here: with normalisation, clipping, a
 shuffled order or intentions observed, highway-env's own `observe` answers. Rows of static road

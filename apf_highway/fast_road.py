@@ -22,7 +22,7 @@ were:
    distance can never skip a pair highway-env would check); every other pair goes through
    highway-env's own `handle_collisions`, in highway-env's order.
 
-Verified on the highway-env releases in `VERIFIED_VERSIONS`; `experiments/check_fast_road.py`
+Verified on the highway-env releases in `VERIFIED_VERSIONS`; `apf_highway/tools/check_fast_road.py`
 compares every vehicle's state at every step with the stock road.
 """
 

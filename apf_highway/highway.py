@@ -39,7 +39,7 @@ OBSERVED_VEHICLES = 15
 ACCELERATION_RANGE_MPS2 = (-IDMVehicle.ACC_MAX, IDMVehicle.ACC_MAX)
 """The ego's ContinuousAction range [m/s^2]: highway-env's own IDM cars' limit (6), where the
 action's default is 5, so that the ego can brake as hard as the car ahead of it
-(`controller.b_emergency_mps2`); the controller's own limits (a_max 3, b_max 5) are inside it."""
+(`following.b_emergency_mps2`); the controller's own limits (a_max 3, b_max 5) are inside it."""
 
 
 def default_config(env_id: str) -> dict:

@@ -6,9 +6,10 @@ each frame (an `episode.drive` frame hook). `braked_into` replays a braking prof
 along its lane at the reset against one car's recorded positions (hit, no hit, or undecided
 when the recording ends first); `closes` replays it against a car assumed to brake by a given
 profile. The profiles are distances travelled [m] after t [s] from a speed v0 [m/s]:
-`constant_braking` (the road's limit, for `experiments/collision_causes.py`) and
+`constant_braking` (the road's limit, for `apf_highway/tools/collision_causes.py`) and
 `jerk_limited_braking` (`COMFORTABLE_BRAKING`: the hardest braking within nuPlan's comfort
-bounds, for `experiments/comfort_breaches.py` and `spawn_gaps.py`). The car ahead is taken not to
+bounds, for `apf_highway.tools.comfort_breaches` and `spawn_gaps.py`). The car ahead is taken
+not to
 react to the ego behind it, which holds for highway-env's IDM cars in their own lane.
 """
 

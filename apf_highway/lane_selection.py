@@ -14,15 +14,6 @@ less of the time gap; ahead, optionally, a faster leader), and aborts a change t
 Emergency (on by default): when braking at the limit cannot stop the ego short of the car ahead,
 the neighbour lane with the most room that is safe for a change under way is taken at once.
 
-Gap seeking (off by default: with the front-gap fade it is the one lever that moved the speed,
-0.4-1.9 m/s on the tuning seeds, for 30-100 % more jerk; see the README's "Known limits"): a
-neighbour lane also counts as the route to the lanes beyond it (their free speed less
-`lane_gain_mps` per extra lane), and when the better neighbour lane is unsafe only because its car
-beside or just ahead of the ego leaves too short a front gap (and the lane is clear far enough
-behind), the ego's speed is capped at that car's speed less `seek_dv_mps`, so it drops back into
-the gap behind it instead of riding alongside (optionally only once the seek has lasted
-`seek_patience_s`).
-
 The selector's functions are compiled: they live in `step` (`select_lane`, `is_safe`,
 `lane_checks`, `free_speed`, ...), where the controller's compiled step calls them. This module is
 their Python face for scenes built in Python. `cp` is `ControllerParams.values`; lanes are
@@ -79,8 +70,8 @@ class LaneSelector:
 
     def update(self, scene: Scene, lane_potential: np.ndarray, t: float,
                emergency: bool = False) -> LaneChoice:
-        """`select_lane` for a scene at time t [s]: the lane to drive in and the gap-seeking
-        speed cap."""
+        """`select_lane` for a scene at time t [s]: the lane to drive in and its speed cap
+        [m/s] (inf for none; a drop back into a gap, `seek_speed`)."""
         nb = lane_neighbours(scene, self.field, self.params.oncoming_speed_mps)
         self.state[0]["t_s"] = t
         roles = scene.lane_roles

@@ -19,6 +19,21 @@ from apf_highway.comfort import Comfort, comfort
 from apf_highway.lane_frame import to_lane_frame
 from apf_highway.route import Route
 
+ARRIVAL_ENVS = ("roundabout-v0", "intersection-v0", "exit-v0")
+"""Envs with a destination, where `arrived` means something (exit-v0: the exit taken)."""
+ONCOMING_ENVS = ("two-way-v0",)
+"""Envs with an oncoming lane, where `crashed_head_on` and `overtook` mean something."""
+METRICS_FOR = {"arrived": ARRIVAL_ENVS, "crashed_head_on": ONCOMING_ENVS,
+               "overtook": ONCOMING_ENVS}
+"""Metrics that apply to some envs only -> those envs."""
+
+
+def applies(metric: str, env: str) -> bool:
+    """Whether `metric` means anything on `env` (`METRICS_FOR`): tables and plots show no value
+    where it does not (elsewhere its column is 0 by definition)."""
+    return env in METRICS_FOR.get(metric, (env,))
+
+
 TTC_CAP_S = 99.0
 GAP_SEARCH_RADIUS_M = 60.0
 MAX_OVERSPEED_MPS = 2.23

@@ -122,10 +122,11 @@ class RoadParams(_Validated):
 
 
 @dataclass(frozen=True)
-class ControllerParams(_Validated):
-    """Force-to-action conversion, limits, lane selection and braking authority."""
+class FollowingParams(_Validated):
+    """Speed, braking authority and worst-case following: the desired speed, the limits, how
+    far short of a car the ego stops."""
 
-    SECTION = "controller"
+    SECTION = "following"
     v_des_mps: float = _p(30.0, 0.0, 40.0, strict=True, doc="desired speed [m/s]")
     a_max_mps2: float = _p(3.0, 0.0, 5.0, strict=True, doc="acceleration limit [m/s^2]")
     b_max_mps2: float = _p(5.0, 0.0, 5.0, strict=True, doc="braking limit [m/s^2]")
@@ -136,6 +137,43 @@ class ControllerParams(_Validated):
             "IDMVehicle.ACC_MAX, the other cars' own limit, and the range of the ContinuousAction "
             "of highway.controller_config [m/s^2]")
     k_long: float = _p(2.0, 0.0, 1e3, doc="obstacle braking per unit repulsion intensity [m/s^2]")
+    brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
+    standstill_gap_m: float = _p(
+        2.0, 0.0, 50.0, doc="... and this short of a stopped car (no more than brake_gap_min: "
+                            "off, the default) [m]")
+    standstill_blend_mps: float = _p(
+        5.0, 0.0, 40.0, doc="the stop gap grows from brake_gap_min to standstill_gap as the car "
+                            "ahead slows from this to 0 [m/s]")
+    brake_engage_mps2: float = _p(1.0, 0.0, doc="braking authority engages above this need [m/s^2]")
+    worst_case_following: bool = True
+    leader_brake_mps2: float = _p(
+        6.0, 0.0, 20.0, strict=True,
+        doc="worst-case following: a leader may brake this hard (highway-env's IDMVehicle.ACC_MAX) "
+            "[m/s^2]")
+    follow_engage_mps2: float = _p(
+        4.5, 0.0, 5.0, doc="worst-case following: the acceleration limit falls from a_max to "
+                           "-b_max as the deceleration that stops the ego behind a leader braking "
+                           "at leader_brake rises from this to b_max [m/s^2]")
+    corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
+
+    def _check_relations(self) -> None:
+        if self.b_emergency_mps2 < self.b_max_mps2:
+            raise UsageError(
+                f"following.b_emergency_mps2={self.b_emergency_mps2:g} < "
+                f"following.b_max_mps2={self.b_max_mps2:g}; allowed: b_emergency_mps2 >= "
+                "b_max_mps2")
+        if self.follow_engage_mps2 >= self.b_max_mps2:
+            raise UsageError(
+                f"following.follow_engage_mps2={self.follow_engage_mps2:g} >= "
+                f"following.b_max_mps2={self.b_max_mps2:g}; allowed: follow_engage_mps2 < "
+                "b_max_mps2 (set following.worst_case_following=false to turn it off)")
+
+
+@dataclass(frozen=True)
+class SteeringParams(_Validated):
+    """Steering towards the lane's or path's reference: limits, gains, look-ahead."""
+
+    SECTION = "steering"
     steer_max_rad: float = _p(math.pi / 4, 0.0, math.pi / 4, strict=True,
                               doc="steering limit [rad]")
     steer_rate_radps: float = _p(1.0, 0.0, strict=True, doc="steering-rate limit [rad/s]")
@@ -145,6 +183,14 @@ class ControllerParams(_Validated):
         0.5, 0.0, math.pi / 2, strict=True,
         doc="largest heading reference off the lane's direction [rad]; from 0.6 a lane change "
             "at 3-8 m/s can swing past the new lane's centre line")
+
+
+@dataclass(frozen=True)
+class LaneParams(_Validated):
+    """Lane selection on a road of lanes: which lane pays, the checks a change passes, the drop
+    back into a gap."""
+
+    SECTION = "lanes"
     lane_change: bool = True
     lane_gain_mps: float = _p(2.0, 0.0, doc="speed gain needed to change lane [m/s]")
     lane_potential_gain: float = _p(3.0, 0.0, doc="lane cost per unit of potential [m/s]")
@@ -165,46 +211,19 @@ class ControllerParams(_Validated):
     b_safe_mps2: float = _p(3.0, 0.0, strict=True,
                             doc="lane change: max braking imposed on the new follower [m/s^2]")
     emergency_lane_change: bool = True
-    gap_seek: bool = False
     seek_dv_mps: float = _p(3.0, 0.0, strict=True,
-                            doc="gap seeking: drop back this much below the blocking car [m/s]")
-    seek_timeout_s: float = _p(8.0, 0.0, doc="gap seeking: give up on one lane after [s]")
-    seek_patience_s: float = _p(
-        0.0, 0.0, doc="gap seeking: drop back only once a seek has lasted this long [s]")
+                            doc="drop back at least this much below the car ahead in a lane to "
+                                "change into (the goal lane, home from an overtake) [m/s]")
     lane_change_cooldown_s: float = _p(3.0, 0.0, doc="min time between lane changes [s]")
-    brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
-    standstill_gap_m: float = _p(
-        2.0, 0.0, 50.0, doc="... and this short of a stopped car (no more than brake_gap_min: "
-                            "off, the default) [m]")
-    standstill_blend_mps: float = _p(
-        5.0, 0.0, 40.0, doc="the stop gap grows from brake_gap_min to standstill_gap as the car "
-                            "ahead slows from this to 0 [m/s]")
-    brake_engage_mps2: float = _p(1.0, 0.0, doc="braking authority engages above this need [m/s^2]")
-    worst_case_following: bool = True
-    leader_brake_mps2: float = _p(
-        6.0, 0.0, 20.0, strict=True,
-        doc="worst-case following: a leader may brake this hard (highway-env's IDMVehicle.ACC_MAX) "
-            "[m/s^2]")
-    follow_engage_mps2: float = _p(
-        4.5, 0.0, 5.0, doc="worst-case following: the acceleration limit falls from a_max to "
-                           "-b_max as the deceleration that stops the ego behind a leader braking "
-                           "at leader_brake rises from this to b_max [m/s^2]")
-    jerk_max_mps3: float = _p(
-        0.0, 0.0, 1e3, doc="the acceleration command changes by at most this; 0 = no limit "
-                           "[m/s^3]")
-    follow_brake_max_mps2: float = _p(
-        20.0, 0.0, 20.0, doc="worst-case following brakes at most this hard (the stop behind a "
-                            "leader that might brake; the braking need for the closing now is "
-                            "not capped, and the jerk limit still never holds it back); at or "
-                            "above b_emergency, no cap [m/s^2]")
-    lat_jerk_max_mps3: float = _p(
-        0.0, 0.0, 1e3, doc="the steering rate is capped where the bicycle's lateral jerk would "
-                           "exceed this at the ego's speed (step.lateral_jerk_rate); 0 = no cap "
-                           "[m/s^3]")
-    urgent_brake_mps2: float = _p(
-        4.0, 0.0, 5.0, doc="jerk limit: braking is not held back once a stop short of a car "
-                           "ahead needs more than this [m/s^2]")
-    corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
+    # a change under way drives within the speed limit of the lane it goes to as well
+    target_speed_limit: bool = True
+
+
+@dataclass(frozen=True)
+class OvertakeParams(_Validated):
+    """Overtakes through a lane of oncoming traffic (two-way-v0)."""
+
+    SECTION = "overtakes"
     oncoming_speed_mps: float = _p(
         3.0, 0.0, doc="a car driving against the lane faster than this is oncoming: no leader, "
                       "no braking for it; overtakes keep out of its field [m/s]")
@@ -212,8 +231,13 @@ class ControllerParams(_Validated):
         2.5, 0.0, 30.0, doc="overtake: time to get back into the home lane after passing [s]")
     overtake_end_margin_m: float = _p(
         150.0, 0.0, 1e4, doc="overtake: over this far short of the end of the road [m]")
-    # a change under way drives within the speed limit of the lane it goes to as well
-    target_speed_limit: bool = True
+
+
+@dataclass(frozen=True)
+class GoalLaneParams(_Validated):
+    """The way to a goal lane (exit-v0): the merge plan, urgent changes, the line-up with a gap."""
+
+    SECTION = "goal"
     goal_change_time_s: float = _p(
         2.0, 0.0, 60.0, doc="goal lane: the plan spends this long in each lane still to cross, "
                            "at its speed limit, and enters the goal lane where it begins; a "
@@ -229,40 +253,24 @@ class ControllerParams(_Validated):
                             "(step.goal_seek_speed), dropping back by the gap to open over this "
                             "time, at least seek_dv; 0 = only the plain seek_dv drop behind the "
                             "goal side's car [s]")
-    goal_plan_horizon_s: float = _p(
-        0.0, 0.0, 30.0, doc="goal lane: from this long before the plan's point of leaving its "
-                            "lane, the ego lines up with the gap beside that costs least among "
-                            "those it can reach within this time (step.cheapest_gap_speed); 0 = "
-                            "off (the default: no gain on the evaluation seeds, docs/tuning.md), "
-                            "only goal_seek_time_s's line-up once urgent [s]")
-    goal_search_horizon_s: float = _p(
-        0.0, 0.0, 60.0, doc="goal lane: each step, search the predicted traffic this far ahead "
-                            "for a way into the goal lane and drive its first move "
-                            "(step.goal_search); 0 = off (the default: no more arrivals on the "
-                            "tuning seeds, docs/tuning.md), the plan of goal_change_time_s [s]")
-    goal_search_change_s: float = _p(
-        1.5, 0.0, 10.0, doc="goal lane: the time the search gives a lane change, in both lanes "
-                            "(rounded up to its 0.5 s frames) [s]")
-    goal_search_front_s: float = _p(
-        0.0, 0.0, 10.0, doc="goal lane: in a lane, the search keeps safe_gap_min_m and this "
-                            "time gap at the ego's speed behind the car ahead [s]")
-    goal_search_margin_m: float = _p(
-        0.0, 0.0, 50.0, doc="goal lane: the search asks this much more gap ahead and behind of a "
-                            "lane change than the change's own checks [m]")
-    goal_plan_drop_mps: float = _p(
-        8.0, 0.0, 100.0, doc="goal lane: the gap plan lines up at most this much slower than "
-                             "the gap's leader [m/s]")
     goal_k_lane: float = _p(
         0.9, 0.0, 5.0, doc="goal lane: the lane attraction's gain while the ego is on its way to "
                            "the goal lane; 0 = road.k_lane, as elsewhere [1/s]")
     goal_heading_offset_rad: float = _p(
         0.3, 0.0, math.pi / 4, doc="goal lane: goal_k_lane's lateral speed beyond road.k_lane's "
                                    "is capped at speed x sin(this) [rad]")
-    # braking authority ramps in below brake_engage (step.need_limit) rather than switching on
-    # at it: on routes (route step); the lane step (highways, merge, exits) keeps the switch by
-    # default, its tables not rerun with the ramp (docs/tuning.md measures it there)
+
+
+@dataclass(frozen=True)
+class RouteParams(_Validated):
+    """Routes through crossing traffic (roundabout-v0, intersection-v0): conflicts ahead, where
+    cars will be, standing cars and the pass beside them, the speed and steering along the
+    path."""
+
+    SECTION = "routes"
+    # braking authority ramps in below following.brake_engage_mps2 (step.need_limit) rather
+    # than switching on at it
     route_brake_ramp: bool = True
-    lane_brake_ramp: bool = False
     # route: the heading reference carries the path's curve (step.curve_heading_feedforward):
     # highway-env's bicycle moves at its slip angle off its heading, and the heading loop lags
     # the curve, so without it the ego runs a few decimetres off its path on a ring
@@ -311,26 +319,107 @@ class ControllerParams(_Validated):
     curve_decel_mps2: float = _p(2.0, 0.0, 10.0, strict=True,
                                  doc="route: slowing for a curve or speed limit ahead [m/s^2]")
 
-    def _check_relations(self) -> None:
-        if self.b_emergency_mps2 < self.b_max_mps2:
-            raise UsageError(
-                f"controller.b_emergency_mps2={self.b_emergency_mps2:g} < "
-                f"controller.b_max_mps2={self.b_max_mps2:g}; allowed: b_emergency_mps2 >= "
-                "b_max_mps2")
-        if self.follow_engage_mps2 >= self.b_max_mps2:
-            raise UsageError(
-                f"controller.follow_engage_mps2={self.follow_engage_mps2:g} >= "
-                f"controller.b_max_mps2={self.b_max_mps2:g}; allowed: follow_engage_mps2 < "
-                "b_max_mps2 (set controller.worst_case_following=false to turn it off)")
+
+@dataclass(frozen=True)
+class ComfortParams(_Validated):
+    """Comfort limits, each off by default: the command's jerk, the lateral jerk, a cap on
+    worst-case braking, braking that ramps in on lanes."""
+
+    SECTION = "comfort"
+    jerk_max_mps3: float = _p(
+        0.0, 0.0, 1e3, doc="the acceleration command changes by at most this; 0 = no limit "
+                           "[m/s^3]")
+    lat_jerk_max_mps3: float = _p(
+        0.0, 0.0, 1e3, doc="the steering rate is capped where the bicycle's lateral jerk would "
+                           "exceed this at the ego's speed (step.lateral_jerk_rate); 0 = no cap "
+                           "[m/s^3]")
+    urgent_brake_mps2: float = _p(
+        4.0, 0.0, 5.0, doc="jerk limit: braking is not held back once a stop short of a car "
+                           "ahead needs more than this [m/s^2]")
+    follow_brake_max_mps2: float = _p(
+        20.0, 0.0, 20.0, doc="worst-case following brakes at most this hard (the stop behind a "
+                            "leader that might brake; the braking need for the closing now is "
+                            "not capped, and the jerk limit still never holds it back); at or "
+                            "above b_emergency, no cap [m/s^2]")
+    # on lanes (highways, merge, exits) braking authority ramps in as on routes
+    # (routes.route_brake_ramp); off: the lane tables were not rerun with the ramp
+    lane_brake_ramp: bool = False
+
+
+CONTROLLER_SECTIONS = {"following": FollowingParams, "steering": SteeringParams,
+                       "lanes": LaneParams, "overtakes": OvertakeParams, "goal": GoalLaneParams,
+                       "routes": RouteParams, "comfort": ComfortParams}
+"""The controller's parameters by concern: section name -> dataclass."""
+
+
+class ControllerParams:
+    """The controller's parameters of every concern (`CONTROLLER_SECTIONS`) as one object: each
+    field an attribute (`cp.v_des_mps`), `record` / `values` the one record the compiled step
+    reads as `cp`. `Params.controller` builds it from its sections; `ControllerParams(a_max_mps2
+    =2.3)` from field names, each put in its section (validated there)."""
+
+    def __init__(self, sections: tuple | None = None, **fields: Any) -> None:
+        if sections is None:
+            given: dict[str, dict[str, Any]] = {name: {} for name in CONTROLLER_SECTIONS}
+            for name, value in fields.items():
+                if name not in _SECTION_OF:
+                    raise TypeError(f"ControllerParams has no field {name!r}")
+                given[_SECTION_OF[name]][name] = value
+            sections = tuple(cls(**given[name]) for name, cls in CONTROLLER_SECTIONS.items())
+        elif fields:
+            raise TypeError("ControllerParams takes its sections or field names, not both")
+        self.sections = sections
+
+    def __getattr__(self, name: str) -> Any:
+        section = _SECTION_OF.get(name)
+        if section is None:
+            raise AttributeError(f"ControllerParams has no field {name!r}")
+        return getattr(self.sections[_SECTION_INDEX[section]], name)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, ControllerParams) and self.sections == other.sections
+
+    def __hash__(self) -> int:
+        return hash(self.sections)
+
+    @functools.cached_property
+    def record(self) -> np.ndarray:
+        """Every section's fields in one one-element structured array (see `_Validated.record`)."""
+        parts = [section.record for section in self.sections]
+        dtype = np.dtype([d for part in parts for d in part.dtype.descr])
+        return np.array([tuple(v for part in parts for v in part[0].item())], dtype=dtype)
+
+    @property
+    def values(self) -> np.void:
+        """`record[0]`, the compiled step's `cp`."""
+        return self.record[0]
+
+
+_SECTION_OF = {f.name: name for name, cls in CONTROLLER_SECTIONS.items()
+               for f in dataclasses.fields(cls)}
+"""Controller field name -> its section."""
+_SECTION_INDEX = {name: k for k, name in enumerate(CONTROLLER_SECTIONS)}
 
 
 @dataclass(frozen=True)
 class Params:
-    """All parameters of a run, by section."""
+    """All parameters of a run, by section: the field shapes, the road terms, and the
+    controller's by concern (`CONTROLLER_SECTIONS`; `controller` is all of them as one)."""
 
     field: FieldParams = dataclasses.field(default_factory=FieldParams)
     road: RoadParams = dataclasses.field(default_factory=RoadParams)
-    controller: ControllerParams = dataclasses.field(default_factory=ControllerParams)
+    following: FollowingParams = dataclasses.field(default_factory=FollowingParams)
+    steering: SteeringParams = dataclasses.field(default_factory=SteeringParams)
+    lanes: LaneParams = dataclasses.field(default_factory=LaneParams)
+    overtakes: OvertakeParams = dataclasses.field(default_factory=OvertakeParams)
+    goal: GoalLaneParams = dataclasses.field(default_factory=GoalLaneParams)
+    routes: RouteParams = dataclasses.field(default_factory=RouteParams)
+    comfort: ComfortParams = dataclasses.field(default_factory=ComfortParams)
+
+    @functools.cached_property
+    def controller(self) -> ControllerParams:
+        """The controller's sections as one object (what the compiled step reads)."""
+        return ControllerParams(tuple(getattr(self, name) for name in CONTROLLER_SECTIONS))
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         return {name: dataclasses.asdict(getattr(self, name)) for name in SECTIONS}
@@ -346,7 +435,7 @@ class Params:
         return dataclasses.replace(self, **changes)
 
 
-SECTIONS = ("field", "road", "controller")
+SECTIONS = ("field", "road", *CONTROLLER_SECTIONS)
 
 
 @functools.cache
@@ -361,11 +450,31 @@ def all_keys() -> list[str]:
     return [f"{s}.{name}" for s, types in _field_types().items() for name in types]
 
 
+REMOVED_VARIANT = "revision 50dd13d holds it; docs/tuning.md keeps its record"
+REMOVED_KEYS = {
+    **dict.fromkeys(("controller.gap_seek", "controller.seek_timeout_s",
+                     "controller.seek_patience_s"), "gap seeking"),
+    **dict.fromkeys(("controller.goal_plan_horizon_s", "controller.goal_plan_drop_mps"),
+                    "the exit gap plan"),
+    **dict.fromkeys(("controller.goal_search_horizon_s", "controller.goal_search_change_s",
+                     "controller.goal_search_front_s", "controller.goal_search_margin_m"),
+                    "the goal search"),
+}
+"""Keys of variants that were off by default and measured no gain, removed: key -> variant."""
+
+
 def split_key(dotted: str) -> tuple[str, str]:
-    """Check `section.key` against the dataclasses; UsageError with a suggestion otherwise."""
+    """Check `section.key` against the dataclasses; UsageError with a suggestion otherwise (for
+    a removed variant's key, which variant and where its record is)."""
     section, _, key = dotted.partition(".")
     if key in _field_types().get(section, ()):
         return section, key
+    if section == "controller" and key in _SECTION_OF:
+        raise UsageError(f"parameter {dotted!r} is now '{_SECTION_OF[key]}.{key}' (the "
+                         "controller's parameters are in sections by concern)")
+    if dotted in REMOVED_KEYS:
+        raise UsageError(f"parameter {dotted!r} is gone with {REMOVED_KEYS[dotted]}, an off-by-"
+                         f"default variant that measured no gain ({REMOVED_VARIANT})")
     keys = all_keys()
     if dotted not in keys:
         close = difflib.get_close_matches(dotted, keys, n=1, cutoff=0.6)

@@ -6,14 +6,25 @@ there would leave stale machine code in this module's cache. Everything the kern
 defined here, and nothing here imports another module of the package. An edit anywhere else
 triggers no recompile.
 
-Contents, in the order of a step:
+Contents, in the order of a step (each a section below):
+- shapes and the kernels' named constants; the tables and records they read and keep (road and
+  path tables, lane roles, `CONFIG_DTYPE`, `STATE_DTYPE`, `LaneScene`, `StepResult`,
+  `Neighbours`); compilation (`_jit`); small shared formulas;
 - perception on straight roads (`perceive_straight`): observation rows -> the ego lane's (s, d);
 - obstacle fields (`obstacle_terms`): the compiled form of `fields` (which stays the numpy
   definition; tests compare the two);
-- path terms (`path_terms`): what the cars in the ego's path ask of its speed;
-- lane selection (`select_lane`), see `lane_selection` for the policy in words;
-- commands (`longitudinal`, `steering_command`);
-- `control_step` (a `LaneScene` -> `StepResult`) and `straight_step` (an observation -> one).
+- what the cars in the path ask of the speed (`path_terms`, `reverse_floor`, the worst-case stop);
+- lane selection (see `lane_selection` for the policy in words): 1 neighbours and lane checks
+  (`neighbours`, `lane_checks`, `is_safe`, `seek_speed`), 2 an overtake through an oncoming lane
+  (`overtake_clear`), 3 the goal lane (`goal_state`, `goal_seek_speed`), 4 the choice
+  (`select_lane` and its helpers);
+- commands (`longitudinal`, `steering_command`, their limits);
+- the step: `control_step` (a `LaneScene` -> `StepResult`) and `straight_step` (an observation
+  -> one);
+- routes (`route`): 1 the path (position, heading, curve), 2 a car's field over the path now and
+  when the ego gets there (`covers`, `clear_by_then`), 3 the speed along it (`arrival_plan`,
+  `road_end_need`), 4 passing a standing car (`pass_offset`), 5 the conflicts ahead
+  (`conflicts`) and the route step (`route_step`).
 
 Inputs are named: parameter sections as one-element numpy structured arrays (`Params.record`,
 read as records `fp`, `rp`, `cp`), the episode's constants as a `CONFIG_DTYPE` record, its state
@@ -73,12 +84,13 @@ MIN_STEER_SPEED_MPS = 1.0
 VEHICLE_LENGTH_M = 5.0
 """highway-env's AbstractLane.VEHICLE_LENGTH: the tolerance before a lane's start [m]."""
 NO_LANE = -1
-"""A lane position meaning none (no target, no origin, not seeking)."""
+"""A lane position meaning none (no target, no origin)."""
 OFF_ROAD = -1
 """`StepResult.lane` when the ego is no longer on the road lengthwise."""
 BAD_EGO_ROW = -2
 """`StepResult.lane` when the observation's ego row is absent or not finite."""
 
+# --- the tables and records the kernels read and keep ---------------------------------------------
 # Columns of a road table (`scene.Road.straight`): one row per lane of a straight road.
 START_X, START_Y, DIR_X, DIR_Y, LAT_X, LAT_Y, LENGTH, WIDTH, SPEED_LIMIT = range(9)
 
@@ -111,15 +123,13 @@ CONFIG_DTYPE = np.dtype([("shape", np.int64), ("dt_s", np.float64),
 
 STATE_DTYPE = np.dtype([("t_s", np.float64), ("steering_rad", np.float64),
                         ("target", np.int64), ("origin", np.int64),
-                        ("last_change_t_s", np.float64), ("seeking", np.int64),
-                        ("seek_since_s", np.float64), ("path_index", np.int64),
+                        ("last_change_t_s", np.float64), ("path_index", np.int64),
                         ("conflict_m", np.float64), ("accel_mps2", np.float64)])
 """An episode's state: time [s], last steering command [rad], and the lane selector's: the target
-lane, the lane a change under way started from, the time of the last change [s], the lane being
-sought and since when [s] (lanes as positions in the road's lanes, `NO_LANE` for none); on a
-route, the path sample nearest the ego (-1 before the first step) and the distance along the path
-the ego's centre may go before the nearest conflict [m] (inf for none); the last acceleration
-command [m/s^2]."""
+lane, the lane a change under way started from, the time of the last change [s] (lanes as
+positions in the road's lanes, `NO_LANE` for none); on a route, the path sample nearest the ego
+(-1 before the first step) and the distance along the path the ego's centre may go before the
+nearest conflict [m] (inf for none); the last acceleration command [m/s^2]."""
 
 
 def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarray:
@@ -128,10 +138,9 @@ def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarr
 
 
 def initial_state() -> np.ndarray:
-    """A one-element `STATE_DTYPE` array: t = 0, no steering, no target, no change yet, not
-    seeking, no acceleration."""
-    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, NO_LANE, -np.inf, -1, np.inf, 0.0)],
-                    dtype=STATE_DTYPE)
+    """A one-element `STATE_DTYPE` array: t = 0, no steering, no target, no change yet, no
+    acceleration."""
+    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, -1, np.inf, 0.0)], dtype=STATE_DTYPE)
 
 
 class LaneScene(NamedTuple):
@@ -184,6 +193,7 @@ class Neighbours(NamedTuple):
     v_oncoming: np.ndarray
 
 
+# --- compilation ----------------------------------------------------------------------------------
 def _jit(func):
     """`njit` with numba's on-disk cache, or without it (one warning line) where no cache
     folder can be written (a read-only install and no writable home)."""
@@ -484,7 +494,7 @@ def worst_case_need(v_mps, v_leader_mps, room_m, leader_brake_mps2):
     return braking_need(max(v_mps, 0.0), room_m + v_l * v_l / (2 * leader_brake_mps2))
 
 
-# --- lane selection (the policy in words: `lane_selection`) -----------------------------------
+# --- lane selection, 1: neighbours and lane checks (the policy in words: `lane_selection`) --------
 @_jit
 def in_lane(d_m, lane_d_m, lane_width, fp):
     """Whether a car whose centre is d_m [m] across overlaps the lane centred at lane_d_m [m],
@@ -532,18 +542,6 @@ def free_speed(nb, v_des, cp):
         limited = nb.v_front[j] + max(nb.gap_front[j] - kept, 0.0) / cp.free_gap_time_s
         out[j] = v_des if nb.gap_front[j] > cp.lookahead_m else min(v_des, limited)
     return out
-
-
-@_jit
-def route_value(free, current, penalty_mps):
-    """Value of each lane as a route away from `current` [m/s]: the best free speed of that lane or
-    of a lane beyond it on the same side, less `penalty_mps` per extra lane to cross."""
-    value = free.copy()
-    for k in range(1, current):  # left of the ego: lane k - 1 lies beyond lane k
-        value[k] = max(value[k], value[k - 1] - penalty_mps)
-    for k in range(len(value) - 2, current, -1):  # right of the ego: lane k + 1 lies beyond
-        value[k] = max(value[k], value[k + 1] - penalty_mps)
-    return value
 
 
 @_jit
@@ -631,6 +629,7 @@ def seek_speed(nb, k, v_ego, cp):
     return max(nb.v_front[k] - cp.seek_dv_mps, 0.0)
 
 
+# --- lane selection, 2: an overtake through an oncoming lane (two-way-v0) -------------------------
 @_jit
 def pass_time(gain_m, dv0_mps, dv_max_mps, accel_mps2):
     """Time [s] to gain `gain_m` [m] on a car when the speed difference starts at `dv0_mps` and
@@ -701,6 +700,7 @@ def home_lane(roles, current):
     return NO_LANE
 
 
+# --- lane selection, 3: the goal lane (exit-v0) ---------------------------------------------------
 @_jit
 def goal_state(roles, current, s_ego, cp):
     """(direction, urgent) towards the goal lane: direction +1 / -1 (the side it lies on), 0 on
@@ -718,13 +718,6 @@ def goal_state(roles, current, s_ego, cp):
 
 
 @_jit
-def next_leave_at(roles, k, cp):
-    """Where the plan leaves lane k, which the ego changes into (`goal_leave_at`), or NaN when
-    lane k is the goal lane."""
-    return np.nan if roles[k, ROLE_GOAL_CHANGES] == 0 else goal_leave_at(roles, k, cp)
-
-
-@_jit
 def goal_leave_at(roles, current, cp):
     """Where the plan of `goal_state` leaves lane `current` towards the goal lane: arc length
     [m]."""
@@ -739,6 +732,48 @@ def has_goal(roles, current, s_ego):
     return math.isfinite(room) and room > 0
 
 
+@_jit
+def goal_seek_speed(nb, k, v_ego, v_max, cp):
+    """Speed cap [m/s] that lines the ego up with a gap in lane k for an urgent change towards
+    the goal lane, judged as a change under way (`gaps_asked` and `lane_checks` committed, with
+    `goal_b_safe_mps2`); inf for none. Each drop back is at least `seek_dv_mps`, and larger when
+    the gap to open is long: the shortfall over `goal_seek_time_s`.
+
+    - Too close to lane k's leader: drop back behind it (when there is room behind for it),
+      unless the ego closes on it faster than braking at `goal_b_safe_mps2` can absorb within
+      the gap and may drive `seek_dv_mps` faster than it: then it draws level anyway, and
+      passes it (no cap) to take the gap ahead of it.
+    - Gap ahead enough but closing on that leader too fast: the fastest speed at which
+      FRONT_CLOSING passes (10 % margin: the ego closes at most sqrt(2 b (gap - safe_gap_min))).
+    - Only the gap behind too short: pass lane k's follower when the ego may drive
+      `seek_dv_mps` faster than it (v_max [m/s]), else drop back behind the follower too."""
+    front_asked, rear_asked, closing_f, _ = gaps_asked(nb, k, v_ego, cp, True)
+    if math.isfinite(nb.gap_front[k]):
+        shortfall = front_asked - nb.gap_front[k]
+        if shortfall > 0:
+            if nb.gap_rear[k] - shortfall < rear_asked:
+                return np.inf
+            if closing_f > 0 and braking_need(closing_f, max(nb.gap_front[k], MIN_ROOM_M)) > (
+                    cp.goal_b_safe_mps2) and v_max >= nb.v_front[k] + cp.seek_dv_mps:
+                return np.inf
+            return max(nb.v_front[k] - _drop_dv(shortfall, cp), 0.0)
+        if not lane_checks(nb, k, v_ego, cp, True, cp.goal_b_safe_mps2)[FRONT_CLOSING]:
+            room = max(nb.gap_front[k] - cp.safe_gap_min_m, MIN_ROOM_M)
+            return nb.v_front[k] + 0.9 * math.sqrt(2.0 * cp.goal_b_safe_mps2 * room)
+    if not math.isfinite(nb.gap_rear[k]) or v_max >= nb.v_rear[k] + cp.seek_dv_mps:
+        return np.inf
+    shortfall = nb.gap_rear[k] + cp.safe_gap_min_m  # the bumper gap to give up, and a gap more
+    return max(nb.v_rear[k] - _drop_dv(shortfall, cp), 0.0)
+
+
+@_jit
+def _drop_dv(shortfall_m, cp):
+    """How much slower than a car the ego drops back to open `shortfall_m` [m] of gap: the
+    shortfall over `goal_seek_time_s`, at least `seek_dv_mps` [m/s]."""
+    return max(cp.seek_dv_mps, shortfall_m / cp.goal_seek_time_s)
+
+
+# --- lane selection, 4: the choice (`select_lane`) and its helpers --------------------------------
 @_jit
 def select_lane(st, current, nb, v_ego, v_max, lane_potential, emergency, roles, s_ego, room,
                 shape, fp, cp):
@@ -812,21 +847,31 @@ def select_lane(st, current, nb, v_ego, v_max, lane_potential, emergency, roles,
         if direction <= 0:
             right = NO_LANE
     value = free_speed(nb, cp.v_des_mps, cp)
-    if cp.gap_seek:
-        value = route_value(value, target, cp.lane_gain_mps)
     cost_left, cost_right, cost_here = (_lane_cost(value, lane_potential, left, cp),
                                         _lane_cost(value, lane_potential, right, cp),
                                         _lane_cost(value, lane_potential, target, cp))
-    seeking = st.seeking if st.seeking < k else NO_LANE
     by_cost = ((right, cost_right), (left, cost_left)) if right < k and (
         left < 0 or cost_right < cost_left) else ((left, cost_left), (right, cost_right))
     for side, cost in by_cost:
-        if 0 <= side < k and safe[side] and (
-                side == seeking or cost < cost_here - cp.lane_gain_mps):
+        if 0 <= side < k and safe[side] and cost < cost_here - cp.lane_gain_mps:
             return _change(st, current, side), np.inf
-    if not cp.gap_seek:
-        return target, np.inf
-    return current, _seek(st, current, nb, value, v_ego, seeking, cp)
+    return target, np.inf
+
+
+@_jit
+def _lane_cost(value, lane_potential, k, cp):
+    """cost_k = -value_k + lane_potential_gain * min(U_k, lane_potential_cap) [m/s]; 0 for a lane
+    off the road."""
+    if not 0 <= k < value.shape[0]:
+        return 0.0
+    return -value[k] + cp.lane_potential_gain * min(lane_potential[k], cp.lane_potential_cap)
+
+
+@_jit
+def _change(st, current, k):
+    """Start a change from `current` to lane k now; returns k."""
+    st.target, st.origin, st.last_change_t_s = k, current, st.t_s
+    return k
 
 
 @_jit
@@ -856,552 +901,6 @@ def _towards_goal(st, current, goal_side, nb, v_ego, v_max, cp):
     if cp.goal_seek_time_s > 0:
         return current, goal_seek_speed(nb, goal_side, v_ego, v_max, cp)
     return current, seek_speed(nb, goal_side, v_ego, cp)
-
-
-@_jit
-def goal_seek_speed(nb, k, v_ego, v_max, cp):
-    """Speed cap [m/s] that lines the ego up with a gap in lane k for an urgent change towards
-    the goal lane, judged as a change under way (`gaps_asked` and `lane_checks` committed, with
-    `goal_b_safe_mps2`); inf for none. Each drop back is at least `seek_dv_mps`, and larger when
-    the gap to open is long: the shortfall over `goal_seek_time_s`.
-
-    - Too close to lane k's leader: drop back behind it (when there is room behind for it),
-      unless the ego closes on it faster than braking at `goal_b_safe_mps2` can absorb within
-      the gap and may drive `seek_dv_mps` faster than it: then it draws level anyway, and
-      passes it (no cap) to take the gap ahead of it.
-    - Gap ahead enough but closing on that leader too fast: the fastest speed at which
-      FRONT_CLOSING passes (10 % margin: the ego closes at most sqrt(2 b (gap - safe_gap_min))).
-    - Only the gap behind too short: pass lane k's follower when the ego may drive
-      `seek_dv_mps` faster than it (v_max [m/s]), else drop back behind the follower too."""
-    front_asked, rear_asked, closing_f, _ = gaps_asked(nb, k, v_ego, cp, True)
-    if math.isfinite(nb.gap_front[k]):
-        shortfall = front_asked - nb.gap_front[k]
-        if shortfall > 0:
-            if nb.gap_rear[k] - shortfall < rear_asked:
-                return np.inf
-            if closing_f > 0 and braking_need(closing_f, max(nb.gap_front[k], MIN_ROOM_M)) > (
-                    cp.goal_b_safe_mps2) and v_max >= nb.v_front[k] + cp.seek_dv_mps:
-                return np.inf
-            return max(nb.v_front[k] - _drop_dv(shortfall, cp), 0.0)
-        if not lane_checks(nb, k, v_ego, cp, True, cp.goal_b_safe_mps2)[FRONT_CLOSING]:
-            room = max(nb.gap_front[k] - cp.safe_gap_min_m, MIN_ROOM_M)
-            return nb.v_front[k] + 0.9 * math.sqrt(2.0 * cp.goal_b_safe_mps2 * room)
-    if not math.isfinite(nb.gap_rear[k]) or v_max >= nb.v_rear[k] + cp.seek_dv_mps:
-        return np.inf
-    shortfall = nb.gap_rear[k] + cp.safe_gap_min_m  # the bumper gap to give up, and a gap more
-    return max(nb.v_rear[k] - _drop_dv(shortfall, cp), 0.0)
-
-
-GAP_PLAN_STEP_S = 0.2
-"""Time step of the gap plan's search (`cheapest_gap_speed`) [s]."""
-GAP_PLAN_SPEED_STEP_MPS = 1.0
-"""Spacing of the speeds the gap plan tries (`cheapest_gap_speed`) [m/s]."""
-
-
-@_jit
-def speed_profile(v0, u, t, a_up, b_down):
-    """(distance [m], speed [m/s]) after t [s] of going from v0 to u [m/s] at a_up (faster) or
-    b_down (slower) [m/s^2], then holding u."""
-    rate = a_up if u >= v0 else -b_down
-    t_change = (u - v0) / rate if rate != 0.0 else 0.0
-    if t <= t_change:
-        return v0 * t + 0.5 * rate * t * t, v0 + rate * t
-    return v0 * t_change + 0.5 * rate * t_change * t_change + u * (t - t_change), u
-
-
-@_jit
-def cheapest_gap_speed(s_ego, v_ego, v_max, lane_d, k, obs_sd, obs_v, lane_width, own_gap,
-                       v_own, s_allowed, s_next, fp, cp):
-    """The gap plan of a change towards the goal lane into lane k: the speed [m/s] to line up
-    at with the gap of lane k that costs least, or NaN when none is reachable within
-    `goal_plan_horizon_s`.
-
-    Lane k's cars (centres within half a lane and a car's width of lane_d[k] [m]) are taken to
-    hold their speed. Each gap between two of them (and before the first, after the last) is
-    tried with every speed u from 0 to v_max in `GAP_PLAN_SPEED_STEP_MPS`, at most
-    `goal_plan_drop_mps` below the gap's leader (its follower when it has none), reached at
-    a_max or `goal_b_safe_mps2` and then held, every `GAP_PLAN_STEP_S`. A change is possible
-    where the checks pass (`lane_checks` committed, with `goal_b_safe_mps2`, on the predicted
-    gaps and speeds; with `worst_case_following`, the stop behind the new leader needs at most
-    `follow_engage_mps2` too, so that the ego does not brake at once), the ego has stayed
-    `safe_gap_min_m` behind its own leader (bumper gap own_gap [m], speed v_own [m/s]; inf for
-    none) and has reached s_allowed [m], where the change may start. Its cost is the time to it
-    plus the time, at the gap's speed, of the distance between where it puts the ego and
-    s_next [m], where the plan leaves lane k (none when s_next is NaN: lane k is the goal). Of
-    equal costs, the speed nearest v_ego."""
-    n = 0
-    idx = np.empty(obs_sd.shape[0], dtype=np.int64)
-    for i in range(obs_sd.shape[0]):
-        if in_lane(obs_sd[i, 1], lane_d[k], lane_width, fp) and (
-                obs_v[i, 0] >= -cp.oncoming_speed_mps):
-            idx[n] = i
-            n += 1
-    order = idx[:n][np.argsort(obs_sd[idx[:n], 0])]
-    n_speeds = int(v_max / GAP_PLAN_SPEED_STEP_MPS) + 2
-    speeds = np.empty(n_speeds)
-    for m in range(n_speeds - 1):
-        speeds[m] = min(m * GAP_PLAN_SPEED_STEP_MPS, v_max)
-    speeds[n_speeds - 1] = min(v_ego, v_max)
-    one = Neighbours(np.full(1, np.inf), np.full(1, np.inf), np.full(1, np.inf), np.zeros(1),
-                     np.full(1, np.inf), np.zeros(1))
-    steps = int(cp.goal_plan_horizon_s / GAP_PLAN_STEP_S)
-    best, best_cost = np.nan, np.inf
-    for m in range(n_speeds):
-        for step in range(steps + 1):
-            t = step * GAP_PLAN_STEP_S
-            dist, v = speed_profile(v_ego, speeds[m], t, cp.a_max_mps2, cp.goal_b_safe_mps2)
-            if math.isfinite(own_gap) and own_gap + v_own * t - dist < cp.safe_gap_min_m:
-                break  # it would have run into its leader
-            s_now = s_ego + dist
-            if s_now < s_allowed or t > best_cost:
-                continue
-            for g in range(n + 1):  # gap g lies between order[g - 1] and order[g]
-                one.gap_front[0], one.v_front[0] = np.inf, np.inf
-                one.gap_rear[0], one.v_rear[0] = np.inf, 0.0
-                if g < n:
-                    lead = order[g]
-                    one.gap_front[0] = obs_sd[lead, 0] + obs_v[lead, 0] * t - s_now - fp.length_m
-                    one.v_front[0] = obs_v[lead, 0]
-                if g > 0:
-                    follow = order[g - 1]
-                    one.gap_rear[0] = s_now - obs_sd[follow, 0] - obs_v[follow, 0] * t - (
-                        fp.length_m)
-                    one.v_rear[0] = obs_v[follow, 0]
-                v_gap = one.v_front[0] if g < n else (one.v_rear[0] if g > 0 else v_max)
-                if speeds[m] < v_gap - cp.goal_plan_drop_mps:
-                    continue
-                front_gap, rear_gap, front_closing, rear_closing = lane_checks(
-                    one, 0, v, cp, True, cp.goal_b_safe_mps2)
-                if not (front_gap and rear_gap and front_closing and rear_closing):
-                    continue
-                if cp.worst_case_following and g < n and worst_case_need(
-                        v, one.v_front[0], max(one.gap_front[0] - cp.brake_gap_min_m,
-                                               MIN_ROOM_M),
-                        cp.leader_brake_mps2) > cp.follow_engage_mps2:
-                    continue  # the ego would brake behind its new leader at once
-                cost = t
-                if not math.isnan(s_next):
-                    cost += abs(s_next - s_now) / max(min(v_gap, v_max), MIN_STEER_SPEED_MPS)
-                if cost < best_cost or (cost == best_cost and abs(speeds[m] - v_ego) < abs(
-                        best - v_ego)):
-                    best, best_cost = speeds[m], cost
-    return best
-
-
-@_jit
-def goal_plan_speed(scene, lane, nb, v_max, fp, cp):
-    """The gap plan (`cheapest_gap_speed`) of the next change towards the goal lane from the
-    ego's lane `lane`: its line-up speed [m/s], or NaN when there is none (no goal, no gap
-    within reach, or the plan's point of leaving `lane` more than `goal_plan_horizon_s` ahead
-    at the ego's speed)."""
-    roles, s_ego, v_ego = scene.lane_roles, scene.ego_sd[0], scene.ego_v[0]
-    direction = goal_state(roles, lane, s_ego, cp)[0]
-    k = lane + direction
-    if direction == 0 or not 0 <= k < scene.lane_d.shape[0]:
-        return np.nan
-    leave_at = goal_leave_at(roles, lane, cp)
-    if leave_at - s_ego >= max(v_ego, 0.0) * cp.goal_plan_horizon_s:
-        return np.nan
-    return cheapest_gap_speed(s_ego, v_ego, v_max, scene.lane_d, k, scene.obs_sd, scene.obs_v,
-                              scene.lane_width_m, nb.gap_front[lane], nb.v_front[lane], leave_at,
-                              next_leave_at(roles, k, cp), fp, cp)
-
-
-SEARCH_DT_S = 0.5
-"""The goal search's frame (`goal_search`) [s]."""
-SEARCH_DV_MPS = 1.5
-"""The goal search's speed step [m/s]: a step a frame is 3 m/s^2, the default a_max. Its
-position step is SEARCH_DV_MPS x SEARCH_DT_S (0.75 m), so that every speed of the grid moves the
-ego a whole number of cells a frame (no rounding)."""
-SEARCH_SLACK_FRAMES = 0
-"""The goal search's first move is the one that reaches most goal-lane cells this many frames
-after the goal lane is first reached (0: at that frame): of the earliest ways, the one with most
-room. (With 2, on a version before the change checks were the controller's own, 33 % of
-tuning seeds 0-29 arrived against 40 % with 0: the move chosen reached the goal lane later.)"""
-SEARCH_MAX_CELLS = 4000
-"""The goal search looks at most this many position steps ahead (3 km)."""
-_SEARCH_START = 6
-"""The label of the search's start cell (`goal_search`); labels 0-5 are first moves."""
-
-
-@_jit
-def _search_label(accel_steps, change):
-    """The label of a first move of `goal_search`: `accel_steps` (-1, 0, +1 speed steps) and
-    whether it starts a change (0 / 1)."""
-    return change * 3 + accel_steps + 1
-
-
-@_jit
-def _search_rank(label):
-    """Which of two first moves that reach the goal lane at the same frame `goal_search` keeps
-    (the lower rank): a change before staying; a change at the speed it has, then faster,
-    then slower; staying, faster, then at the speed it has, then slower."""
-    change, accel_steps = label // 3, label % 3 - 1
-    if change == 1:
-        return 0 if accel_steps == 0 else (1 if accel_steps > 0 else 2)
-    return 3 if accel_steps > 0 else (4 if accel_steps == 0 else 5)
-
-
-PREDICT_SUBSTEPS = 5
-"""`predicted_cars` integrates each search frame in this many steps."""
-IDM_A_MPS2, IDM_B_MPS2, IDM_JAM_M, IDM_TIME_GAP_S, IDM_DELTA = 3.0, 5.0, 10.0, 1.5, 4.0
-"""highway-env's IDM (`IDMVehicle`): comfortable acceleration and braking [m/s^2], jam distance
-between centres [m], time gap [s], exponent of the free-road term."""
-IDM_ACC_MAX_MPS2 = 6.0
-"""highway-env's IDM cars accelerate and brake at most this hard [m/s^2]."""
-
-
-@_jit
-def predicted_cars(obs_sd, obs_v, lanes_d, limits, lane_width, frames, fp):
-    """The observed cars predicted over `frames` search frames (of `SEARCH_DT_S`, each in
-    `PREDICT_SUBSTEPS` Euler steps, as highway-env moves them). Each car drives highway-env's
-    IDM behind the nearest car ahead in its lane (the search lane its centre is nearest to),
-    towards that lane's speed limit (limits[m] [m/s]; its own speed where that is 0, unknown),
-    within `IDM_ACC_MAX_MPS2`, never backwards; a car in none of the lanes, or driving against
-    them, holds its speed. Returns (in_lanes (n, m) booleans: car i overlaps lane m, centred at
-    lanes_d[m] (`in_lane`); s and v (frames + 1, n): each car's arc length [m] and speed [m/s]
-    at each frame). The ego is no car of it: the cars do not react to it."""
-    n, m_lanes = obs_sd.shape[0], lanes_d.shape[0]
-    in_lanes = np.zeros((n, m_lanes), dtype=np.bool_)
-    lane_of = np.full(n, -1, dtype=np.int64)
-    for i in range(n):
-        nearest = np.inf
-        for m in range(m_lanes):
-            in_lanes[i, m] = in_lane(obs_sd[i, 1], lanes_d[m], lane_width, fp)
-            off = abs(obs_sd[i, 1] - lanes_d[m])
-            if in_lanes[i, m] and off < nearest:
-                lane_of[i], nearest = m, off
-    x, v = obs_sd[:, 0].copy(), obs_v[:, 0].copy()
-    target = np.empty(n)
-    for i in range(n):
-        if v[i] < 0.0:
-            lane_of[i] = -1
-        known = lane_of[i] >= 0 and limits[lane_of[i]] > 0.0
-        target[i] = limits[lane_of[i]] if known else max(v[i], MIN_STEER_SPEED_MPS)
-    s, speed = np.empty((frames + 1, n)), np.empty((frames + 1, n))
-    s[0], speed[0] = x, v
-    h = SEARCH_DT_S / PREDICT_SUBSTEPS
-    accel = np.zeros(n)
-    for f in range(1, frames + 1):
-        for _ in range(PREDICT_SUBSTEPS):
-            for i in range(n):
-                if lane_of[i] < 0:
-                    accel[i] = 0.0
-                    continue
-                a = IDM_A_MPS2 * (1.0 - (max(v[i], 0.0) / target[i]) ** IDM_DELTA)
-                lead, gap = -1, np.inf
-                for j in range(n):
-                    if j != i and lane_of[j] == lane_of[i] and x[i] < x[j] < x[i] + gap:
-                        lead, gap = j, x[j] - x[i]
-                if lead >= 0:
-                    wanted = IDM_JAM_M + v[i] * IDM_TIME_GAP_S + v[i] * (v[i] - v[lead]) / (
-                        2.0 * math.sqrt(IDM_A_MPS2 * IDM_B_MPS2))
-                    a -= IDM_A_MPS2 * (wanted / max(gap, MIN_ROOM_M)) ** 2
-                accel[i] = min(max(a, -IDM_ACC_MAX_MPS2), IDM_ACC_MAX_MPS2)
-            for i in range(n):
-                x[i] += v[i] * h
-                v[i] = v[i] + accel[i] * h if lane_of[i] >= 0 else v[i]
-                if lane_of[i] >= 0:
-                    v[i] = max(v[i], 0.0)
-        s[f], speed[f] = x, v
-    return in_lanes, s, speed
-
-
-@_jit
-def _block(mask, s_ego, lo_m, hi_m, dx):
-    """Clear the cells of `mask` whose position s_ego + index x dx [m] lies in (lo_m, hi_m)."""
-    first = max(int(math.floor((lo_m - s_ego) / dx)) + 1, 0)
-    last = min(int(math.ceil((hi_m - s_ego) / dx)) - 1, mask.shape[0] - 1)
-    for x in range(first, last + 1):
-        mask[x] = False
-
-
-@_jit
-def goal_search(s_ego, v_ego, lanes_d, caps, limits, goal_from_m, goal_to_m, obs_sd, obs_v,
-                lane_width, may_change, fp, cp):
-    """A way into the goal lane through the predicted traffic: (found, whether its first move
-    starts a change now, the speed that move reaches [m/s] (inf where that is the ego lane's
-    cap on the grid: the lane's own speed, off the grid), the frame at which the goal lane is
-    first reached).
-
-    A reachability search, frame by frame (`SEARCH_DT_S`), over a grid of the ego's position
-    (s_ego on, `SEARCH_DV_MPS` x `SEARCH_DT_S` apart) and speed (`SEARCH_DV_MPS` apart, up to
-    caps[m] in lane m, braking only above it; a change within both lanes' caps), in each lane
-    of the way (lanes_d: their centres, the ego's first, the goal lane's last) and each frame
-    of a change between two of them (`goal_search_change_s`, rounded up to frames, at least 2,
-    in both lanes; counted in the new lane from its middle frame). Each frame the speed may
-    change by one step (about a_max) either way. The cars (`predicted_cars`, each lane's limit
-    limits[m] [m/s], 0 for unknown) never overlap the ego; in its lane they leave it
-    `safe_gap_min_m` + `goal_search_front_s` x its speed ahead; at every frame of a change the
-    new lane's gaps and closing speeds, less `goal_search_margin_m`, pass the checks the
-    controller asks of an urgent change under way (`_change_safe`); a change starts at once
-    only when `may_change` (the controller's own checks now pass). The goal lane is there from
-    goal_from_m to goal_to_m [m]. Searched for `goal_search_horizon_s`; of the first moves, the
-    one that reaches the most goal-lane cells `SEARCH_SLACK_FRAMES` after the goal lane is first
-    reached (of equal counts, `_search_rank`'s)."""
-    dt, dv = SEARCH_DT_S, SEARCH_DV_MPS
-    dx = dv * dt
-    frames = int(cp.goal_search_horizon_s / dt + 1e-9)
-    goal_m = lanes_d.shape[0] - 1
-    nx = min(int(math.ceil((goal_to_m - s_ego) / dx)) + 1, SEARCH_MAX_CELLS)
-    if goal_m < 1 or frames < 1 or nx < 2:
-        return False, False, 0.0, 0
-    n = max(int(math.ceil(cp.goal_search_change_s / dt - 1e-9)), 2)
-    middle = (n - 1) // 2
-    cap = np.empty(goal_m + 1, dtype=np.int64)
-    for m in range(goal_m + 1):
-        cap[m] = int(math.floor(caps[m] / dv + 1e-9))
-    v0 = min(max(int(round(v_ego / dv)), 0), 2 * SEARCH_MAX_CELLS)
-    nv = max(cap.max(), v0) + 1
-    layers = goal_m + 1 + goal_m * (n - 1)  # each lane, then each change's frames
-    in_lanes, s_cars, v_cars = predicted_cars(obs_sd, obs_v, lanes_d, limits, lane_width,
-                                              frames, fp)
-    cur = np.full((layers, nv, nx), -1, dtype=np.int8)
-    nxt = np.full((layers, nv, nx), -1, dtype=np.int8)
-    lo = np.full(layers, nx, dtype=np.int64)
-    hi = np.full(layers, -1, dtype=np.int64)
-    new_lo, new_hi = lo.copy(), hi.copy()
-    cur[0, v0, 0], lo[0], hi[0] = _SEARCH_START, 0, 0
-    keep = np.empty((goal_m + 1, nx), dtype=np.bool_)  # no car overlaps the ego
-    room = np.empty((goal_m + 1, nx))  # the bumper gap to the car ahead [m]
-    v_ahead = np.empty((goal_m + 1, nx))  # and its speed [m/s]
-    room_behind = np.empty((goal_m + 1, nx))  # to the car behind
-    v_behind = np.empty((goal_m + 1, nx))
-    no_oncoming = np.full(nx, np.inf)
-    asked = np.empty(nv)  # the gap asked ahead in a lane at each speed [m]
-    length, gap = fp.length_m, cp.safe_gap_min_m
-    for v in range(nv):
-        asked[v] = gap + cp.goal_search_front_s * v * dv
-    counts = np.zeros(6, dtype=np.int64)  # goal-lane cells reached by each first move
-    first = -1  # the frame the goal lane is first reached
-    margin = cp.goal_search_margin_m
-    for f in range(1, frames + 1):
-        keep[:, :], room[:, :], room_behind[:, :] = True, np.inf, np.inf
-        v_ahead[:, :], v_behind[:, :] = np.inf, 0.0
-        for i in range(obs_sd.shape[0]):
-            sc, vc = s_cars[f, i], v_cars[f, i]
-            for m in range(goal_m + 1):
-                if not in_lanes[i, m]:
-                    continue
-                _block(keep[m], s_ego, sc - length, sc + length, dx)
-                for x in range(nx):
-                    ahead_m = sc - s_ego - x * dx  # centre to centre, from the cell
-                    if ahead_m > 0.0 and ahead_m - length < room[m, x]:
-                        room[m, x], v_ahead[m, x] = ahead_m - length, vc
-                    elif ahead_m <= 0.0 and -ahead_m - length < room_behind[m, x]:
-                        room_behind[m, x], v_behind[m, x] = -ahead_m - length, vc
-        for x in range(nx):  # the goal lane is there between goal_from and goal_to only
-            s = s_ego + x * dx
-            if s < goal_from_m or s > goal_to_m:
-                keep[goal_m, x] = False
-        # each lane's gaps as a change into it sees them, less the margin (`lane_checks`)
-        gaps = []
-        for m in range(goal_m + 1):
-            gaps.append(Neighbours(room[m] - margin, v_ahead[m], room_behind[m] - margin,
-                                   v_behind[m], no_oncoming, np.zeros(nx)))
-        nxt[:, :, :] = -1
-        new_lo[:], new_hi[:] = nx, -1
-        for layer in range(layers):
-            if hi[layer] < lo[layer]:
-                continue
-            if layer <= goal_m:
-                m, j = layer, -1
-            else:
-                m, j = (layer - goal_m - 1) // (n - 1), (layer - goal_m - 1) % (n - 1)
-            for v in range(nv):
-                for x in range(lo[layer], hi[layer] + 1):
-                    label = cur[layer, v, x]
-                    if label < 0:
-                        continue
-                    for a in range(-1, 2):
-                        v2 = v + a
-                        x2 = x + v2
-                        if v2 < 0 or v2 >= nv or x2 >= nx:
-                            continue
-                        if j < 0:  # in lane m: stay, or start a change
-                            if keep[m, x2] and room[m, x2] >= asked[v2] and (
-                                    v2 <= cap[m] or a < 0):
-                                _search_write(nxt, new_lo, new_hi, m, v2, x2, _search_label(a, 0)
-                                              if label == _SEARCH_START else label)
-                            if m < goal_m and keep[m, x2] and keep[m + 1, x2] and (
-                                    v2 <= min(cap[m], cap[m + 1]) or a < 0) and (
-                                    may_change or label != _SEARCH_START) and _change_safe(
-                                        gaps[m + 1], x2, v2 * dv, cp):
-                                _search_write(nxt, new_lo, new_hi, goal_m + 1 + m * (n - 1),
-                                              v2, x2, _search_label(a, 1)
-                                              if label == _SEARCH_START else label)
-                        elif v2 <= min(cap[m], cap[m + 1]) or a < 0:  # a change under way
-                            if j + 1 < n - 1:
-                                if keep[m, x2] and keep[m + 1, x2] and _change_safe(
-                                        gaps[m + 1], x2, v2 * dv, cp):
-                                    _search_write(nxt, new_lo, new_hi, layer + 1, v2, x2, label)
-                            elif keep[m + 1, x2] and room[m + 1, x2] >= asked[v2]:
-                                _search_write(nxt, new_lo, new_hi, m + 1, v2, x2, label)
-        cur, nxt = nxt, cur
-        lo, new_lo = new_lo, lo
-        hi, new_hi = new_hi, hi
-        for layer in range(layers):
-            arrived = layer == goal_m or (
-                layer > goal_m and (layer - goal_m - 1) // (n - 1) == goal_m - 1
-                and (layer - goal_m - 1) % (n - 1) >= middle)
-            if not arrived or hi[layer] < lo[layer]:
-                continue
-            for v in range(nv):
-                for x in range(lo[layer], hi[layer] + 1):
-                    if cur[layer, v, x] >= 0:
-                        counts[cur[layer, v, x]] += 1
-        if first < 0 and counts.sum() > 0:
-            first = f
-        if first >= 0 and f >= min(first + SEARCH_SLACK_FRAMES, frames):
-            best = -1
-            for label in range(6):
-                if counts[label] > 0 and (best < 0 or counts[label] > counts[best] or (
-                        counts[label] == counts[best]
-                        and _search_rank(label) < _search_rank(best))):
-                    best = label
-            v1 = v0 + best % 3 - 1
-            return True, best // 3 == 1, np.inf if v1 >= cap[0] else v1 * dv, first
-    return False, False, 0.0, 0
-
-
-@_jit
-def _change_safe(gaps, x, v_ego, cp):
-    """Whether a change into a lane whose gaps at each cell are `gaps` (`Neighbours`, indexed by
-    cell) passes its checks at cell x and ego speed v_ego [m/s]: as an urgent change under way
-    (`lane_checks` committed, with `goal_b_safe_mps2`)."""
-    front_gap, rear_gap, front_closing, rear_closing = lane_checks(gaps, x, v_ego, cp, True,
-                                                                   cp.goal_b_safe_mps2)
-    return front_gap and rear_gap and front_closing and rear_closing
-
-
-@_jit
-def _search_write(labels, lo, hi, layer, v, x, label):
-    """Mark cell (layer, v, x) of `goal_search`'s next frame reached by first move `label`
-    (keeping the better ranked of two, `_search_rank`)."""
-    old = labels[layer, v, x]
-    if old < 0 or _search_rank(label) < _search_rank(old):
-        labels[layer, v, x] = label
-    lo[layer] = min(lo[layer], x)
-    hi[layer] = max(hi[layer], x)
-
-
-@_jit
-def goal_search_lanes(scene, cp):
-    """The lanes `goal_search` crosses from the ego's lane to the goal lane of a `LaneScene`
-    (the ego's first): their centres [m], the speed caps the ego drives within there [m/s] and
-    their speed limits [m/s] (0: none). A lane beyond the ego's road (exit-v0's exit lane) lies
-    beside its last, as wide. Empty arrays where the ego has no goal lane to change towards."""
-    roles, current, k = scene.lane_roles, scene.current, scene.lane_d.shape[0]
-    changes = int(roles[current, ROLE_GOAL_CHANGES]) if has_goal(
-        roles, current, scene.ego_sd[0]) else 0
-    direction = 1 if changes > 0 else -1
-    if changes == 0 or (k < 2 and not 0 <= current + changes < k):
-        return np.empty(0), np.empty(0), np.empty(0)
-    lanes_d, caps = np.empty(abs(changes) + 1), np.empty(abs(changes) + 1)
-    limits = np.zeros(abs(changes) + 1)
-    for m in range(lanes_d.shape[0]):
-        lane = current + m * direction
-        limit = roles[lane, ROLE_SPEED_LIMIT_MPS] if 0 <= lane < k else 0.0
-        caps[m] = min(cp.v_des_mps, limit) if limit > 0 else cp.v_des_mps
-        limits[m] = max(limit, 0.0)
-        if 0 <= lane < k:
-            lanes_d[m] = scene.lane_d[lane]
-        else:  # a lane of a road further on
-            edge = k - 1 if lane >= k else 0
-            pitch = scene.lane_d[edge] - scene.lane_d[edge - 1 if lane >= k else 1]
-            lanes_d[m] = scene.lane_d[edge] + abs(lane - edge) * pitch
-    return lanes_d, caps, limits
-
-
-@_jit
-def goal_search_from(scene, may_change, fp, cp):
-    """`goal_search` run for a `LaneScene` over `goal_search_lanes` (its result; not found
-    where the ego has no goal lane to change towards). may_change: whether a change towards
-    the goal may start now."""
-    lanes_d, caps, limits = goal_search_lanes(scene, cp)
-    if lanes_d.shape[0] < 2:
-        return False, False, 0.0, 0
-    roles, current = scene.lane_roles, scene.current
-    return goal_search(scene.ego_sd[0], scene.ego_v[0], lanes_d, caps, limits,
-                       roles[current, ROLE_GOAL_START_M], roles[current, ROLE_GOAL_END_M],
-                       scene.obs_sd, scene.obs_v, scene.lane_width_m, may_change, fp, cp)
-
-
-@_jit
-def goal_search_lane(st, scene, nb, fp, cp):
-    """With `goal_search_horizon_s`, on the way to a goal lane and no change under way: the lane
-    to drive in and the speed to line up at [m/s], `goal_search`'s first move over
-    `goal_search_lanes`. A change starts when that move starts one and the change is safe as an
-    urgent one (`lane_checks` committed, with `goal_b_safe_mps2`, after `goal_cooldown_s`).
-    (NO_LANE, NaN) when the search is off or finds no way: then `select_lane` decides."""
-    current, k = scene.current, scene.lane_d.shape[0]
-    changing = 0 <= st.target < k and st.target != current
-    changes = scene.lane_roles[current, ROLE_GOAL_CHANGES]
-    if cp.goal_search_horizon_s <= 0 or not cp.lane_change or changing or changes == 0:
-        return NO_LANE, np.nan
-    direction = 1 if changes > 0 else -1
-    side = current + direction
-    may_change = 0 <= side < k and st.t_s - st.last_change_t_s >= cp.goal_cooldown_s and (
-        is_safe(nb, scene.ego_v[0], cp, True, cp.goal_b_safe_mps2)[side])
-    found, change_now, v_next, _ = goal_search_from(scene, may_change, fp, cp)
-    if not found:
-        return NO_LANE, np.nan
-    st.target, st.origin = current, NO_LANE
-    if change_now:
-        return _change(st, current, side), v_next
-    return current, v_next
-
-
-@_jit
-def _drop_dv(shortfall_m, cp):
-    """How much slower than a car the ego drops back to open `shortfall_m` [m] of gap: the
-    shortfall over `goal_seek_time_s`, at least `seek_dv_mps` [m/s]."""
-    return max(cp.seek_dv_mps, shortfall_m / cp.goal_seek_time_s)
-
-
-@_jit
-def _lane_cost(value, lane_potential, k, cp):
-    """cost_k = -value_k + lane_potential_gain * min(U_k, lane_potential_cap) [m/s]; 0 for a lane
-    off the road."""
-    if not 0 <= k < value.shape[0]:
-        return 0.0
-    return -value[k] + cp.lane_potential_gain * min(lane_potential[k], cp.lane_potential_cap)
-
-
-@_jit
-def _change(st, current, k):
-    """Start a change from `current` to lane k now; returns k."""
-    st.target, st.origin, st.last_change_t_s, st.seeking = k, current, st.t_s, NO_LANE
-    return k
-
-
-@_jit
-def _seek(st, current, nb, value, v_ego, seeking, cp):
-    """Gap seeking, when no change is possible now: a faster route blocked beside the ego
-    (judged by speed alone: its potential is high *because* of the blocking car) -> drop back
-    into the gap behind, changing as soon as that lane is safe. Seeking starts when the ego's
-    lane is slow by its free speed, and goes on while the route beats the ego's leader's speed
-    (the gap the ego opens while dropping back raises its free speed, not its leader's), for at
-    most `seek_timeout_s`; after it ends, one step passes before a new start. The ego drops back
-    only once a seek has lasted `seek_patience_s` (most blocks clear by themselves: the car
-    beside is passed or pulls away). Returns the speed cap [m/s] (inf when not dropping back)."""
-    t = st.t_s
-    if seeking >= 0:
-        keep = value[seeking] > min(nb.v_front[current], cp.v_des_mps) + cp.lane_gain_mps
-        if not keep or t - st.seek_since_s > cp.seek_timeout_s:
-            st.seeking = NO_LANE
-            return np.inf
-    elif st.seeking < 0:  # (a seek on a lane this road does not have ends here)
-        for side in (current - 1, current + 1):
-            if 0 <= side < value.shape[0] and value[side] > value[current] + cp.lane_gain_mps and (
-                    seeking < 0 or value[side] > value[seeking]):
-                seeking = side
-        if seeking >= 0:
-            st.seek_since_s = t
-    st.seeking = seeking
-    if seeking < 0 or t - st.seek_since_s < cp.seek_patience_s:
-        return np.inf
-    return seek_speed(nb, seeking, v_ego, cp)
 
 
 # --- commands -----------------------------------------------------------------------------------
@@ -1437,20 +936,14 @@ def edge_barrier(d_m, d_min_m, d_max_m, half_width_m, rp):
 
 
 @_jit
-def desired_speed(v_mps, v_des_mps, rp, cp, lining_up, dt):
-    """Acceleration towards the desired speed: k_speed (v_des - v) [m/s^2]. With `lining_up`
-    (v_des is the gap plan's line-up speed, `goal_plan_speed`), v_des within the policy step dt
-    [s] instead, at most a_max and `goal_b_safe_mps2` of braking: the speed profile the plan
-    assumed (`speed_profile`)."""
-    if lining_up:
-        return min(max((v_des_mps - v_mps) / dt, -cp.goal_b_safe_mps2), cp.a_max_mps2)
+def desired_speed(v_mps, v_des_mps, rp):
+    """Acceleration towards the desired speed: k_speed (v_des - v) [m/s^2]."""
     return rp.k_speed * (v_des_mps - v_mps)
 
 
 @_jit
-def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0, ramp=False,
-                 lining_up=False):
-    """Acceleration [m/s^2]: goal term towards v_des [m/s] (`desired_speed`, with `lining_up`)
+def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0, ramp=False):
+    """Acceleration [m/s^2]: goal term towards v_des [m/s] (`desired_speed`)
     + k_long x the in-path repulsion `push`, capped by braking authority (once the braking need
     `need` [m/s^2] exceeds `brake_engage_mps2`, brake at least that hard; below it ramped in
     with `ramp`: `need_limit`) and by the worst-case following limit (`following_limit` of
@@ -1461,7 +954,7 @@ def longitudinal(v_s, v_des, push, need, stop, last, dt, rp, cp, v_floor=0.0, ra
     back: the ego keeps pace with it)."""
     if v_floor < 0.0:
         v_des = v_floor
-    accel = desired_speed(v_s, v_des, rp, cp, lining_up, dt) + cp.k_long * push
+    accel = desired_speed(v_s, v_des, rp) + cp.k_long * push
     accel = min(max(accel, -cp.b_max_mps2), cp.a_max_mps2, following_limit(stop, cp))
     accel = min(accel, need_limit(need, ramp, cp))
     emergency = need < -cp.b_max_mps2 or stop > cp.b_max_mps2
@@ -1592,26 +1085,18 @@ def control_step(scene, config, state, field, road, controller):
     nb = neighbours(ego_sd[0], lane_d, scene.obs_sd, scene.obs_v, scene.lane_width_m, fp,
                     cp.oncoming_speed_mps)
     v_max = min(cp.v_des_mps, scene.speed_limit_mps)
-    target, speed_cap = goal_search_lane(st, scene, nb, fp, cp)
-    lining_up = target >= 0 and math.isfinite(speed_cap)  # at the lane's speed: as without it
-    if target < 0:
-        target, speed_cap = select_lane(st, current, nb, ego_v[0], v_max, lane_potential,
-                                        need < -cp.b_max_mps2, scene.lane_roles, ego_sd[0],
-                                        scene.room_ahead_m, cf.shape, fp, cp)
+    target, speed_cap = select_lane(st, current, nb, ego_v[0], v_max, lane_potential,
+                                    need < -cp.b_max_mps2, scene.lane_roles, ego_sd[0],
+                                    scene.room_ahead_m, cf.shape, fp, cp)
     if target != current:
         push, need, stop = path_terms(ego_sd, ego_v[0], scene.obs_sd, scene.obs_v, eta,
                                       lane_d[target], fp, cp)
         if cp.target_speed_limit and scene.lane_roles[target, ROLE_SPEED_LIMIT_MPS] > 0.0:
             v_max = min(v_max, scene.lane_roles[target, ROLE_SPEED_LIMIT_MPS])
-    if cp.goal_plan_horizon_s > 0.0 and target == current and not lining_up:
-        planned = goal_plan_speed(scene, current, nb, v_max, fp, cp)
-        if not math.isnan(planned):
-            lining_up = True
-            speed_cap = planned if planned < v_max else np.inf
     v_des = min(v_max, speed_cap)
     v_floor = reverse_floor(ego_sd, scene.obs_sd, scene.obs_v, fp, cp)
     accel = longitudinal(ego_v[0], v_des, push, need, stop, st.accel_mps2, cf.dt_s, rp, cp,
-                         v_floor, cp.lane_brake_ramp, lining_up)
+                         v_floor, cp.lane_brake_ramp)
     st.accel_mps2 = accel
     half_width = scene.lane_width_m / 2
     d_min, d_max = lane_d.min() - half_width, lane_d.max() + half_width  # road edges
@@ -1658,7 +1143,7 @@ def straight_step(obs, table, roles, config, state, field, road, controller):
     return entry_result(control_step(scene, config, state, field, road, controller))
 
 
-# --- routes: a path through the network (`route`) ---------------------------------------------
+# --- routes, 1: the path (`route`): where the ego is on it, its heading and curve -----------------
 @_jit
 def path_coords(x, y, path, hint):
     """(sample, s, d) of a world point [m] on a path table: its nearest sample (searched from
@@ -1728,6 +1213,7 @@ def curve_heading_feedforward(path, j, s_m, speed, vehicle_length, dt, cp):
             - curve_slip(k, vehicle_length))
 
 
+# --- routes, 2: a car's field over the path, now and by the time the ego gets there ---------------
 @_jit
 def in_frame(ox, oy, ovx, ovy, px, py, c, s):
     """An obstacle's centre offset r = p - p_obs and velocity [m, m/s] in the frame at point
@@ -1824,41 +1310,9 @@ def covers(rs, rd, obs_heading, geo, buffer_s, fp):
 
 
 @_jit
-def route_speed(path, j_e, j_end, s_e, v_cap, cp):
-    """Desired speed on a route [m/s]: v_cap, the speed limits and the curves ahead (the speed
-    `lateral_accel_max_mps2` allows on each sample's curvature), each reachable by braking at
-    `curve_decel_mps2` over the distance to it."""
-    v_des = v_cap
-    for j in range(j_e, j_end + 1):
-        limit = min(path[j, PATH_SPEED_LIMIT], math.sqrt(
-            cp.lateral_accel_max_mps2 / max(path[j, PATH_CURVATURE], TINY_M)))
-        dist = max(path[j, PATH_S] - s_e, 0.0)
-        v_des = min(v_des, math.sqrt(limit * limit + 2.0 * cp.curve_decel_mps2 * dist))
-    return v_des
-
-
-@_jit
 def min_buffer_s(v_mps, fp):
     """The minimum buffer's semi-axis along the path for an ego at speed v_mps [m/s]: [m]."""
     return fp.buffer_s_m + fp.buffer_headway_s * max(v_mps, 0.0)
-
-
-@_jit
-def arrival_plan(path, j_e, j_end, s_e, v_s, v_top, dt, rp, cp):
-    """When and how fast the ego reaches each path sample j_e+1 .. j_end if it goes on as the
-    speed loop drives it (min(a_max, k_speed (v_top - v)) from v_s [m/s], stepped at dt [s]):
-    two arrays over the path's samples, time [s] (capped at `conflict_lookahead_s`) and speed
-    [m/s]. With a lookahead of 0 every time is 0 and every speed v_s: the ego as it is now."""
-    t_at = np.zeros(path.shape[0])
-    v_at = np.full(path.shape[0], v_s)
-    t, x, v = 0.0, 0.0, v_s
-    for j in range(j_e + 1, j_end + 1):
-        while x < path[j, PATH_S] - s_e and t < cp.conflict_lookahead_s:
-            v_next = max(v + min(cp.a_max_mps2, rp.k_speed * (v_top - v)) * dt, 0.0)
-            x += 0.5 * (v + v_next) * dt
-            v, t = v_next, t + dt
-        t_at[j], v_at[j] = min(t, cp.conflict_lookahead_s), v
-    return t_at, v_at
 
 
 @_jit
@@ -1916,6 +1370,39 @@ def path_frame_eta(s_o, d_o, rel_heading, s_j, v_mps, shape, fp):
     return crossing_eta(*path_frame_field(s_o, d_o, rel_heading, s_j, v_mps, shape, fp), fp)
 
 
+# --- routes, 3: the speed along the path ----------------------------------------------------------
+@_jit
+def route_speed(path, j_e, j_end, s_e, v_cap, cp):
+    """Desired speed on a route [m/s]: v_cap, the speed limits and the curves ahead (the speed
+    `lateral_accel_max_mps2` allows on each sample's curvature), each reachable by braking at
+    `curve_decel_mps2` over the distance to it."""
+    v_des = v_cap
+    for j in range(j_e, j_end + 1):
+        limit = min(path[j, PATH_SPEED_LIMIT], math.sqrt(
+            cp.lateral_accel_max_mps2 / max(path[j, PATH_CURVATURE], TINY_M)))
+        dist = max(path[j, PATH_S] - s_e, 0.0)
+        v_des = min(v_des, math.sqrt(limit * limit + 2.0 * cp.curve_decel_mps2 * dist))
+    return v_des
+
+
+@_jit
+def arrival_plan(path, j_e, j_end, s_e, v_s, v_top, dt, rp, cp):
+    """When and how fast the ego reaches each path sample j_e+1 .. j_end if it goes on as the
+    speed loop drives it (min(a_max, k_speed (v_top - v)) from v_s [m/s], stepped at dt [s]):
+    two arrays over the path's samples, time [s] (capped at `conflict_lookahead_s`) and speed
+    [m/s]. With a lookahead of 0 every time is 0 and every speed v_s: the ego as it is now."""
+    t_at = np.zeros(path.shape[0])
+    v_at = np.full(path.shape[0], v_s)
+    t, x, v = 0.0, 0.0, v_s
+    for j in range(j_e + 1, j_end + 1):
+        while x < path[j, PATH_S] - s_e and t < cp.conflict_lookahead_s:
+            v_next = max(v + min(cp.a_max_mps2, rp.k_speed * (v_top - v)) * dt, 0.0)
+            x += 0.5 * (v + v_next) * dt
+            v, t = v_next, t + dt
+        t_at[j], v_at[j] = min(t, cp.conflict_lookahead_s), v
+    return t_at, v_at
+
+
 @_jit
 def speed_bound(v_s, v_at, j_e, j_end):
     """The ego's fastest on the path ahead (samples j_e+1 .. j_end), now (v_s) or as planned
@@ -1927,6 +1414,22 @@ def speed_bound(v_s, v_at, j_e, j_end):
     return v_bound
 
 
+@_jit
+def road_end_need(path, j_e, j_end, s_e, v_s, fp, cp):
+    """Braking need [m/s^2, <= 0] that stops the ego's front `brake_gap_min_m` short of where
+    the road network ends on its path (the first of the samples j_e .. j_end whose speed limit
+    is 0: `route.sample`'s run-out past the network's last lane), and holds it there; 0 when
+    the end is farther."""
+    for j in range(j_e, j_end + 1):
+        if path[j, PATH_SPEED_LIMIT] <= 0.0:
+            room = path[j, PATH_S] - s_e - fp.length_m / 2 - cp.brake_gap_min_m
+            if room <= MIN_ROOM_M:
+                return -cp.b_max_mps2  # at the road's end: hold
+            return -braking_need(max(v_s, 0.0), room)
+    return 0.0
+
+
+# --- routes, 4: passing a standing car beside it --------------------------------------------------
 @_jit
 def turned_extent(obs, h_e, fp):
     """How much further across the path [m] the ego's footprint reaches, turned as it is off
@@ -2001,6 +1504,7 @@ def pass_profile(d_e, d_off, ahead_m, rp, cp):
     return d_off + (d_e - d_off) * math.exp(-rp.k_lane * max(ahead_m, 0.0) / cp.pass_speed_mps)
 
 
+# --- routes, 5: the conflicts ahead, and the route step -------------------------------------------
 @_jit
 def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, rp, cp,
               d_e=0.0, d_off=0.0):
@@ -2137,21 +1641,6 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
                 need = min(need, -braking_need(closing, room))
             break
     return push, need, force_d, nearest, v_cap
-
-
-@_jit
-def road_end_need(path, j_e, j_end, s_e, v_s, fp, cp):
-    """Braking need [m/s^2, <= 0] that stops the ego's front `brake_gap_min_m` short of where
-    the road network ends on its path (the first of the samples j_e .. j_end whose speed limit
-    is 0: `route.sample`'s run-out past the network's last lane), and holds it there; 0 when
-    the end is farther."""
-    for j in range(j_e, j_end + 1):
-        if path[j, PATH_SPEED_LIMIT] <= 0.0:
-            room = path[j, PATH_S] - s_e - fp.length_m / 2 - cp.brake_gap_min_m
-            if room <= MIN_ROOM_M:
-                return -cp.b_max_mps2  # at the road's end: hold
-            return -braking_need(max(v_s, 0.0), room)
-    return 0.0
 
 
 @_jit

@@ -33,10 +33,10 @@ def test_wilson_and_mean_intervals_match_known_values():
 
 def test_grid_expands_product_and_validates(tmp_path):
     exp, _ = load_experiment(None, {"set": {"field.kv": "0,0.2", "field.b_m": "1,1.5",
-                                            "controller.v_des_mps": "28"},
+                                            "following.v_des_mps": "28"},
                                     "seeds": "0:2", "controllers": "focal-relative"})
     grid = exp.grid()
-    assert len(grid) == 4 and all(g["controller.v_des_mps"] == "28" for g in grid)
+    assert len(grid) == 4 and all(g["following.v_des_mps"] == "28" for g in grid)
     assert {(g["field.kv"], g["field.b_m"]) for g in grid} == {
         ("0", "1"), ("0", "1.5"), ("0.2", "1"), ("0.2", "1.5")}
     assert len(list(exp.specs())) == 8

@@ -146,7 +146,7 @@ def test_episode_json_is_one_object():
 
 
 def test_help_of_every_subcommand():
-    for sub in ("episode", "bench", "paper", "video"):
+    for sub in ("episode", "bench", "compare", "report", "paper", "video"):
         result = run([sub, "--help"])
         assert result.returncode == 0 and "usage" in result.stdout
 
@@ -235,7 +235,9 @@ def test_compare_reads_the_stored_benchmark_and_pairs_by_seed(tmp_path, capsys):
     assert main(["compare", str(stored), "--baseline", "idm-mobil", "--out", str(tmp_path)]) == 0
     table = capsys.readouterr().out
     assert "| focal-relative | idm-mobil | highway-v0 | 1 | {} | mean_speed_mps | 100 |" in table
-    # 4 shapes x 3 densities x 17 metrics (compare.CONTINUOUS + EVENTS, all in the stored CSV)
-    assert (tmp_path / "compare.csv").read_text().count("\n") == 1 + 4 * 3 * 17
+    # 4 shapes x 3 densities x 14 metrics: compare.CONTINUOUS + EVENTS, all in the stored CSV,
+    # less the three that do not apply to highway-v0 (arrived, crashed_head_on, overtook)
+    assert (tmp_path / "compare.csv").read_text().count("\n") == 1 + 4 * 3 * 14
+    assert ",arrived," not in (tmp_path / "compare.csv").read_text()
     assert main(["compare", str(stored), "--baseline", "circular"]) == 0
     assert main(["compare", str(tmp_path), "--baseline", "circular"]) == 2  # no results.sqlite

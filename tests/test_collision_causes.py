@@ -1,4 +1,4 @@
-"""experiments/collision_causes.py classifies staged collisions as what they are."""
+"""apf_highway/tools/collision_causes.py classifies staged collisions as what they are."""
 
 import numpy as np
 import pytest

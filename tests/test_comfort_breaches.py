@@ -1,4 +1,4 @@
-"""experiments/comfort_breaches.py finds the stretches where a bound breaks, and the signals it
+"""apf_highway.tools.comfort_breaches finds the stretches where a bound breaks, and the signals it
 reads are the ones comfort() bounds."""
 
 import numpy as np

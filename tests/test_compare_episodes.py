@@ -1,4 +1,4 @@
-"""experiments/compare_episodes.py pairs a bench folder with its own episodes.csv."""
+"""apf_highway/tools/compare_episodes.py pairs a bench folder with its own episodes.csv."""
 
 import sys
 
@@ -43,7 +43,7 @@ def test_a_folder_without_a_store_is_refused_and_left_empty(tmp_path, monkeypatc
 
 def test_an_ignored_parameter_is_taken_off_the_params_and_nothing_else():
     without = load("compare_episodes").without
-    params = '{"controller.heading_offset_max_rad":0.785,"env.duration":25,"sim.stock":true}'
-    assert without(params, ["controller.heading_offset_max_rad", "sim.stock"]) == (
+    params = '{"steering.heading_offset_max_rad":0.785,"env.duration":25,"sim.stock":true}'
+    assert without(params, ["steering.heading_offset_max_rad", "sim.stock"]) == (
         '{"env.duration":25}')
     assert without(params, ["field.kv"]) == params

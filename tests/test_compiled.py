@@ -155,6 +155,7 @@ def test_the_braking_need_limits_the_command_continuously_with_the_ramp(need, en
     assert need_limit(0.0, ramp, cp) == a_max
 
 
+@settings(deadline=None)  # the first call compiles
 @given(accel=st.floats(-5, 3), last=st.floats(-5, 3), urgent=st.booleans(),
        jerk=st.sampled_from([0.0, 1.0, 3.0]))
 def test_the_jerk_limit_moves_the_command_at_most_its_rate_unless_braking_is_urgent(

@@ -134,7 +134,7 @@ def test_crawling_car_too_close_to_stop_for_is_escaped_by_an_emergency_lane_chan
     metrics, trace, _ = _staged(shape, cars, duration=6)
     assert not metrics.crashed and not metrics.offroad
     assert trace[-1, 0] != 1
-    off = Params().with_overrides({"controller.emergency_lane_change": False})
+    off = Params().with_overrides({"lanes.emergency_lane_change": False})
     assert _staged(shape, cars, duration=6, params=off)[0].crashed  # what the escape avoids
     comfy, comfy_trace, _ = _staged(shape, cars, duration=6, params=_comfort_settings())
     assert not comfy.crashed and comfy_trace[-1, 0] != 1  # the lateral-jerk cap lets it escape
@@ -146,7 +146,7 @@ def test_the_heading_reference_stops_at_its_cap(cap, speed, past):
     """Asked for more lateral speed than the speed allows (4 m off the target lane at 1-2 m/s),
     the steering holds the heading at `heading_offset_max_rad` off the lane: no steering there,
     towards the cap from either side of it."""
-    params = Params().with_overrides({"controller.heading_offset_max_rad": cap})
+    params = Params().with_overrides({"steering.heading_offset_max_rad": cap})
     fp, rp, cp = (group.record[0] for group in (params.field, params.road, params.controller))
 
     def steering(heading):
@@ -161,12 +161,13 @@ def test_the_heading_reference_stops_at_its_cap(cap, speed, past):
 @pytest.mark.parametrize("shape", ["focal-relative", "focal-obstacle"])
 def test_a_lane_change_at_walking_pace_does_not_overshoot_the_new_lane(shape):
     """highway-v0, the ego at 4 m/s, stopped cars 7 m ahead (bumper gap) in its lane and the
-    lane to its right (experiments/slow_lane_change.py): it changes to the free lane on its left
+    lane to its right (experiments/studies/slow_lane_change.py): it changes to the free lane on
+    its left
     and ends on its centre line. With the old heading cap of pi/4 the same change swings 1.6-1.9
     m past that centre line (density 3's seeds 1045 and 1054 swung back into a stopped car). The
     circular and centred fields, wider beside a slow car, stop behind it here."""
     swing = load("slow_lane_change").swing
-    changes, past = swing(shape, 4.0, 12.0, Params().controller.heading_offset_max_rad)
+    changes, past = swing(shape, 4.0, 12.0, Params().steering.heading_offset_max_rad)
     assert changes == 1 and past < 0.3
     changes, past = swing(shape, 4.0, 12.0, np.pi / 4)
     assert changes >= 1 and past > 1.0
@@ -182,7 +183,7 @@ def _follow_then_leader_stops(shape, worst_case):
                             duration_s=16)
     leader = env.unwrapped.road.vehicles[1]
     ctrl = APFController(shape, Params().with_overrides(
-        {"controller.worst_case_following": worst_case, "controller.lane_change": False}))
+        {"following.worst_case_following": worst_case, "lanes.lane_change": False}))
 
     def on_frame(env_, _driver):
         if env_.unwrapped.time >= 8.0:
@@ -270,8 +271,8 @@ def _rolling_back(rear_gap_m=None):
     def on_frame(env_, _driver):
         seen.append((env_.unwrapped.vehicle.speed, lane.local_coordinates(roller.position)[0]))
 
-    params = Params().with_overrides({"controller.lane_change": False,
-                                      "controller.emergency_lane_change": False})
+    params = Params().with_overrides({"lanes.lane_change": False,
+                                      "lanes.emergency_lane_change": False})
     metrics = drive(env, APFController("focal-relative", params), obs, on_frame)
     rear_hit = rear_gap_m is not None and road.vehicles[-1].crashed
     env.close()

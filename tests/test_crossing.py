@@ -45,7 +45,7 @@ def test_car_whose_ring_path_curves_into_the_entry(shape):
     """A car entering the ring's quarter before the entry at 12 m/s arrives with the ego, but its
     velocity, extrapolated in a straight line, points past the entry until it is 10 m away:
     judged where it is, the focal-relative field and the circle saw the conflict too late and
-    the ego was hit (a strict expected failure until `controller.conflict_predict`); judged
+    the ego was hit (a strict expected failure until `routes.conflict_predict`); judged
     also where it will be when the ego gets to the entry, every shape holds short of the ring."""
     crashed, _, _ = drive("roundabout-v0", ROUNDABOUT_EGO,
                           [(("we", "sx", 1), 0.0, 12.0, "exr")], shape, {"duration": 20},
@@ -79,17 +79,17 @@ def test_ego_turning_left_yields_to_a_car_that_will_cross_when_it_gets_there(car
     """intersection-v0's own start: the ego 38 m before the junction at 10 m/s, turning left,
     and a car from the left (('o1', 'ir1', 0) at car_s [m], 8 m/s, straight on to o3) whose
     field covers the ego's path only once both are at the crossing. Judged where the car will
-    be when the ego gets there (`controller.conflict_predict`), the ego yields and then turns;
+    be when the ego gets there (`routes.conflict_predict`), the ego yields and then turns;
     judged where the car is now, it enters the junction in front of the car and is hit (at
     car_s = 60 m too before the route step's steering followed its curve,
-    `controller.route_curve_feedforward`: now it passes in front there)."""
+    `routes.route_curve_feedforward`: now it passes in front there)."""
     ego = (("o0", "ir0", 0), 62.0, 10.0)
     car = [(("o1", "ir1", 0), car_s, 8.0, "o3")]
     config = {"destination": "o1"}
     crashed, lowest, progress = drive("intersection-v0", ego, car, "focal-relative", config,
                                       seconds=15.0)
     assert not crashed and lowest < 5.0 and progress > 60.0
-    now_only = Params().with_overrides({"controller.conflict_predict": False})
+    now_only = Params().with_overrides({"routes.conflict_predict": False})
     crashed_now, _, _ = drive_staged("intersection-v0", ego, car, "focal-relative", config,
                                      15.0, now_only)
     assert crashed_now
@@ -109,14 +109,14 @@ def test_oncoming_car_turning_left_across_the_ego_does_not_hit_it(s):
 def test_ego_goes_on_behind_a_car_that_crosses_ahead_of_it():
     """A car on the priority road from the right (('o3', 'ir3', 0) at 88 m, 10 m/s) crosses the
     junction about 2 s before the ego, going straight on, gets there: the ego judges where the
-    car will be by then (`controller.conflict_lookahead_s`), slows only a little and goes on
+    car will be by then (`routes.conflict_lookahead_s`), slows only a little and goes on
     behind it; judged where the car is now, it slows to under 3 m/s."""
     car = [(("o3", "ir3", 0), 88.0, 10.0, "o1")]
     config = {"destination": "o2", "duration": 20}
     crashed, lowest, progress = drive("intersection-v0", JUNCTION_EGO, car, "focal-relative",
                                       config)
     assert not crashed and lowest > 6.0 and progress > 60.0
-    now_only = Params().with_overrides({"controller.conflict_lookahead_s": 0.0})
+    now_only = Params().with_overrides({"routes.conflict_lookahead_s": 0.0})
     _, lowest_now, _ = drive_staged("intersection-v0", JUNCTION_EGO, car, "focal-relative",
                                     config, 10.0, now_only)
     assert lowest_now < 3.0
@@ -128,14 +128,14 @@ RING_EGO = (("ex", "ee", 1), 0.0, 8.0)  # on the ring's inner lane, its exit two
 @pytest.mark.parametrize("shape", ["centred-ellipse", "focal-obstacle", "focal-relative"])
 def test_a_wreck_in_the_rings_other_lane_is_passed_without_stopping(shape):
     """A crashed car standing in the ring's outer lane (('ee', 'nx', 0) at 10 m) beside the
-    ego's path on the curved inner lane: judged in the path's frame (`controller.standing_mps`)
+    ego's path on the curved inner lane: judged in the path's frame (`routes.standing_mps`)
     it is a lane away and the ego drives on past it; in the straight frame of each path sample
     the wreck lies on the tangent's line ahead and the ego stops for it. (The circle's 12 m
-    radius covers the lane beside: it slows to the pass speed, `controller.pass_speed_mps`.)"""
+    radius covers the lane beside: it slows to the pass speed, `routes.pass_speed_mps`.)"""
     wreck = [(("ee", "nx", 0), 10.0, 0.0, None)]
     crashed, lowest, progress = drive("roundabout-v0", RING_EGO, wreck, shape, {"duration": 20})
     assert not crashed and lowest > 6.0 and progress > 90.0
-    straight = Params().with_overrides({"controller.standing_mps": 0.0})
+    straight = Params().with_overrides({"routes.standing_mps": 0.0})
     _, lowest_straight, _ = drive_staged("roundabout-v0", RING_EGO, wreck, shape,
                                          {"duration": 20}, 10.0, straight)
     assert lowest_straight < 1.0
@@ -184,12 +184,12 @@ def drive_past_a_wreck(shape, across_m, params=None):
 def test_a_wreck_beside_the_path_is_passed_slowly_within_the_lane(shape, across_m):
     """A wreck half off the exit road, 0.1 m of gap across from an ego on the lane's centre:
     the ego moves away within its lane (0.4-0.5 m, `step.pass_offset`), passes beside it at
-    the pass speed (`controller.pass_speed_mps`) without stopping, stays on the road and
+    the pass speed (`routes.pass_speed_mps`) without stopping, stays on the road and
     touches nothing; with the pass off it stops short of it, as for a car on its path."""
     metrics, lowest, widest, past = drive_past_a_wreck(shape, across_m)
     assert not metrics.crashed and not metrics.offroad
     assert 2.0 < lowest < 2.7 and 0.3 < widest < 0.7 and past > 10.0
-    off = Params().with_overrides({"controller.pass_speed_mps": 0.0})
+    off = Params().with_overrides({"routes.pass_speed_mps": 0.0})
     metrics_off, _, _, past_off = drive_past_a_wreck(shape, across_m, off)
     assert not metrics_off.crashed and past_off < -5.0
 
@@ -198,11 +198,11 @@ def test_a_wreck_beside_the_path_is_passed_slowly_within_the_lane(shape, across_
 @pytest.mark.parametrize("across_m", [1.6, -1.6])
 def test_a_wreck_further_into_the_lane_is_passed_over_its_edge_when_allowed(shape, across_m):
     """A wreck 1.6 m off the exit road's centre overlaps an ego on the centre by 0.4 m: with the
-    ego's side kept 0.5 m inside the lane (`controller.pass_edge_margin_m` = 0.5) there is no
+    ego's side kept 0.5 m inside the lane (`routes.pass_edge_margin_m` = 0.5) there is no
     room to pass, and the ego stops short of it. With the default, the side up to 0.5 m beyond
     the lane's edge, it passes at about 1 m across (the bridge from the ring to the exit road
     crossed within the lane first), at the pass speed, on the road, touching nothing."""
-    inside = Params().with_overrides({"controller.pass_edge_margin_m": 0.5})
+    inside = Params().with_overrides({"routes.pass_edge_margin_m": 0.5})
     metrics, _, _, past = drive_past_a_wreck(shape, across_m, inside)
     assert not metrics.crashed and past < -5.0
     metrics, lowest, widest, past = drive_past_a_wreck(shape, across_m)

@@ -1,4 +1,4 @@
-"""experiments/crossing_blocked.py --holders: which cars hold a route ego, on staged scenes."""
+"""apf_highway.tools.crossing_blocked --holders: which cars hold a route ego, on staged scenes."""
 
 import numpy as np
 from experiment_scripts import load
@@ -32,5 +32,5 @@ def test_a_wreck_in_the_other_ring_lane_holds_no_one():
     """A wreck in the ring's outer lane, round the curve ahead: none in the path's frame; in
     the straight frames of the curve's samples it holds the ego."""
     assert holder_lines(("ee", "nx", 0), 5.0) == []
-    straight = Params().with_overrides({"controller.standing_mps": 0.0})
+    straight = Params().with_overrides({"routes.standing_mps": 0.0})
     assert len(holder_lines(("ee", "nx", 0), 5.0, straight)) == 1

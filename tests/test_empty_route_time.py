@@ -1,4 +1,4 @@
-"""experiments/empty_route_time.py: the least time a route takes, on an empty road."""
+"""experiments/studies/empty_route_time.py: the least time a route takes, on an empty road."""
 
 import sys
 

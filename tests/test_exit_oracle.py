@@ -1,4 +1,4 @@
-"""experiments/exit_oracle.py: the search finds the exit on an empty road about as soon as
+"""apf_highway/tools/exit_oracle.py: the search finds the exit on an empty road about as soon as
 driving there at full speed allows, none through a lane that is a wall of cars, later with a
 gap or the speed limits asked, and never within too short an episode; bad input exits 2 with
 one line; the recorded traffic leaves the ego's lane empty."""

@@ -90,23 +90,20 @@ def test_bad_input_is_refused_in_one_line(tmp_path, capsys, args, message):
     assert not (tmp_path / "nowhere").exists()
 
 
-# 1: the repeated-seed check is linear; a huge range is refused fast on a bad baseline
-def test_a_million_seeds_with_a_bad_baseline_are_refused_within_5_s(tmp_path):
-    start = time.monotonic()
+# 1: the repeated-seed check is linear (timed by experiments/timing/measure_refusals.py: a test
+# asserts no time)
+def test_a_million_seeds_with_a_bad_baseline_are_refused_before_anything_runs(tmp_path):
     result = subprocess.run(CLI + ["bench", "--seeds", "0:1000000", "--baseline", "nope",
                                    "--out", str(tmp_path / "o")],
-                            capture_output=True, text=True, timeout=60)
-    assert time.monotonic() - start < 5.0 + _python_start_s()
+                            capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "--baseline 'nope'" in result.stderr
     assert not (tmp_path / "o").exists()
 
 
-def test_the_repeated_seed_check_names_repeats_among_many(tmp_path):
+def test_the_repeated_seed_check_names_repeats_among_many():
     seeds = ",".join(map(str, [*range(40_000), 17]))
-    start = time.monotonic()
     with pytest.raises(UsageError, match="seeds repeats 17$"):
         load_experiment(None, {"seeds": seeds, "controllers": "focal-relative"})
-    assert time.monotonic() - start < 2.0  # it took 46 s when it was quadratic
     assert len(parse_seeds("0:1000000")) == 1_000_000
 
 

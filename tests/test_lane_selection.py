@@ -1,4 +1,4 @@
-"""Lane selection on hand-made scenes: route values, gap seeking, emergency escape (fast)."""
+"""Lane selection on hand-made scenes: lane checks, the drop back, emergency escape (fast)."""
 
 import numpy as np
 import pytest
@@ -6,7 +6,7 @@ import pytest
 from apf_highway.lane_selection import LaneSelector, lane_neighbours
 from apf_highway.params import ControllerParams, FieldParams, Params
 from apf_highway.scene import Scene
-from apf_highway.step import is_safe, route_value, seek_speed
+from apf_highway.step import is_safe, seek_speed
 
 LANE_W = 4.0
 FIELD = FieldParams()
@@ -21,13 +21,6 @@ def scene(cars, ego_lane=1, ego_speed=25.0, lanes=3):
                  lanes=tuple(("a", "b", k) for k in range(lanes)), lane_d=lane_d,
                  current=ego_lane, lane_width_m=LANE_W, lane=None, heading=0.0,
                  speed=ego_speed, position=np.zeros(2))
-
-
-def test_route_value_reaches_a_free_lane_through_a_busy_neighbour():
-    free = np.array([30.0, 20.0, 21.0, 22.0])
-    value = route_value(free, current=3, penalty_mps=2.0)
-    np.testing.assert_allclose(value, [30.0, 28.0, 26.0, 22.0])  # the ego's own lane unchanged
-    np.testing.assert_allclose(route_value(free, current=0, penalty_mps=2.0), [30, 20, 21, 22])
 
 
 def test_seek_speed_drops_back_only_when_there_is_room_behind():
@@ -64,39 +57,8 @@ def test_emergency_takes_a_neighbour_lane_that_a_normal_change_refuses():
     selector.reset()
     assert selector.update(scene(blocked), potential, t=0.0, emergency=True).target == 1
     # And never with emergency changes switched off.
-    off = Params().with_overrides({"controller.emergency_lane_change": False}).controller
+    off = Params().with_overrides({"lanes.emergency_lane_change": False}).controller
     assert LaneSelector(off, FIELD).update(scene(cars), potential, 0.0, emergency=True).target == 1
-
-
-def test_gap_seeking_caps_speed_behind_a_car_beside_when_a_free_lane_lies_beyond():
-    params = Params().with_overrides({"controller.gap_seek": True}).controller
-    # Ego in lane 2 behind a 20 m/s leader; lane 1 has a car beside it; lane 0 is free.
-    cars = [(2, 15.0, 20.0), (1, 1.0, 20.5)]
-    selector = LaneSelector(params, FIELD)
-    choice = selector.update(scene(cars, ego_lane=2, ego_speed=20.0), np.zeros(3), t=0.0)
-    assert choice.target == 2
-    assert choice.speed_cap_mps == pytest.approx(20.5 - params.seek_dv_mps)
-    # Default (gap_seek off): no cap.
-    choice = LaneSelector(ControllerParams(), FIELD).update(
-        scene(cars, ego_lane=2, ego_speed=20.0), np.zeros(3), t=0.0)
-    assert choice == (2, np.inf)
-
-
-def test_gap_seeking_drops_back_only_after_its_patience_also_after_a_timeout():
-    params = Params().with_overrides({"controller.gap_seek": True, "controller.seek_patience_s": 3,
-                                      "controller.seek_timeout_s": 8}).controller
-    cars = [(2, 15.0, 20.0), (1, 1.0, 20.5)]  # as above: a free lane beyond a car beside
-    blocked = scene(cars, ego_lane=2, ego_speed=20.0)
-    selector = LaneSelector(params, FIELD)
-    caps = {t: selector.update(blocked, np.zeros(3), t=t).speed_cap_mps
-            for t in (0.0, 2.9, 3.0, 8.0, 8.1, 8.2, 11.1, 11.2)}
-    drop = pytest.approx(20.5 - params.seek_dv_mps)
-    assert caps[0.0] == caps[2.9] == np.inf  # seeking since 0 s, not yet dropping back
-    assert caps[3.0] == drop and caps[8.0] == drop
-    assert caps[8.1] == np.inf  # timed out; a new seek starts at 8.2 s and waits again
-    assert caps[8.2] == caps[11.1] == np.inf
-    assert caps[11.2] == drop
-    assert selector.state[0]["seeking"] == 1
 
 
 @pytest.mark.parametrize("fade, share", [(0.0, 1.0), (4.0, 0.5), (2.0, 0.0), (1.0, 0.0)])

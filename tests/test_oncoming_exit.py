@@ -229,7 +229,7 @@ def test_a_change_into_a_slower_lane_keeps_to_its_speed_limit():
     over = {}
     for on in (True, False):
         env, obs = staged_scene("exit-v0", (0, 150.0, 25.0), [], duration_s=18.0)
-        params = PARAMS.with_overrides({"controller.target_speed_limit": on})
+        params = PARAMS.with_overrides({"lanes.target_speed_limit": on})
         metrics = drive(env, APFController("focal-relative", params), obs)
         env.close()
         assert metrics.arrived and not metrics.crashed
@@ -305,7 +305,7 @@ def test_a_change_that_joins_the_ramp_off_centre_stays_on_the_road():
 ])
 def test_the_goal_gain_is_capped_by_the_heading_offset_it_asks(speed, expected):
     rp, cp = PARAMS.road.record[0], PARAMS.controller.record[0]
-    assert PARAMS.road.k_lane == 0.6 and PARAMS.controller.goal_heading_offset_rad == 0.3
+    assert PARAMS.road.k_lane == 0.6 and PARAMS.goal.goal_heading_offset_rad == 0.3
     assert step.quick_attraction(-4.0, 0.0, speed, 0.9, rp, cp) == pytest.approx(expected)
     assert step.quick_attraction(4.0, 0.0, speed, 0.9, rp, cp) == pytest.approx(-expected)
     assert step.quick_attraction(-4.0, 0.0, speed, -1.0, rp, cp) == pytest.approx(2.4)

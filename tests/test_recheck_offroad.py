@@ -1,4 +1,4 @@
-"""experiments/recheck_offroad.py reruns the episodes flagged off the road and recounts the
+"""experiments/studies/recheck_offroad.py reruns the episodes flagged off the road and recounts the
 summaries, or writes nothing."""
 
 import sys
@@ -48,7 +48,7 @@ def test_a_flag_the_rerun_clears_gives_back_the_tables_as_written(bench, tmp_pat
     _edit_cell(folder / "episodes.csv", 1, "offroad", "1")  # as the old flag might have had it
     _edit_cell(folder / "summary.csv", 1, "offroad_rate", "0.5")
     md = folder / "summary.md"
-    md.write_text(md.read_text().replace("| 0 % | 0 % [0, 66]", "| 50 % | 0 % [0, 66]", 1))
+    md.write_text(md.read_text().replace("| 0 % | – |", "| 50 % | – |", 1))  # off road, arrived
     assert md.read_text() != originals["summary.md"]
     code, out, _ = _recheck(monkeypatch, capsys, folder)
     assert code == 0

@@ -1,4 +1,4 @@
-"""experiments/revision_effect.py pairs each controller with itself across two runs."""
+"""apf_highway/tools/revision_effect.py pairs each controller with itself across two runs."""
 
 from experiment_scripts import load
 
@@ -21,7 +21,7 @@ def test_each_controller_is_compared_with_itself_seed_by_seed():
 
 def test_rows_of_a_settings_run_pair_with_the_defaults_only_when_asked():
     old = [_row("a", s, 20.0, 0) for s in range(5)]
-    new = [{**_row("a", s, 19.0, 0), "params": '{"controller.a_max_mps2":2.3}'} for s in range(5)]
+    new = [{**_row("a", s, 19.0, 0), "params": '{"following.a_max_mps2":2.3}'} for s in range(5)]
     module = load("revision_effect")
     assert module.revision_effect(old, new, ("mean_speed_mps",)) == []  # nothing pairs
     out = module.revision_effect(old, new, ("mean_speed_mps",), any_params=True)

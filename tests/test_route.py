@@ -232,7 +232,7 @@ def straight_path(length_m=60.0, step_m=1.0):
 
 
 def plan_records(lookahead_s):
-    params = Params().with_overrides({"controller.conflict_lookahead_s": lookahead_s})
+    params = Params().with_overrides({"routes.conflict_lookahead_s": lookahead_s})
     return params.road.record[0], params.controller.record[0]
 
 
@@ -380,7 +380,7 @@ def predicted_need(predict, ego_x=0.0, ego_v=8.0):
     arrival plan, for a car 30 m to the side of the sample at x = 30 m, coming at 8 m/s: from
     x = 0 it reaches the ego's path when the ego does (3.75 s), but its ellipse, 20 m along its
     own velocity, does not reach the path now."""
-    params = Params().with_overrides({"controller.conflict_predict": predict})
+    params = Params().with_overrides({"routes.conflict_predict": predict})
     rp, cp = params.road.record[0], params.controller.record[0]
     table = junction_path()
     obs = np.array([[1.0, ego_x, 0.0, ego_v, 0.0, 1.0, 0.0],
@@ -395,7 +395,7 @@ def predicted_need(predict, ego_x=0.0, ego_v=8.0):
 
 def test_a_car_that_will_cross_when_the_ego_gets_there_is_a_conflict_with_prediction():
     """Where the car is now, its field does not cover the ego's path (no need); where it will
-    be when the ego gets there (`controller.conflict_predict`), it does, and the ego is asked
+    be when the ego gets there (`routes.conflict_predict`), it does, and the ego is asked
     to brake for a stop short of the junction's lane (17.5 m: its front 2.5 m ahead of its
     centre)."""
     need_now, nearest_now = predicted_need(False)
@@ -468,8 +468,8 @@ def standing_car_obs(cars, ego_v=0.0):
 def pass_records(pass_speed_mps=2.5, edge_margin_m=0.5):
     """The road and controller records with the pass speed and the side's margin inside the
     lane's edge (0.5 m: within the lane; the default, -0.5 m, lets it 0.5 m over the line)."""
-    params = Params().with_overrides({"controller.pass_speed_mps": pass_speed_mps,
-                                      "controller.pass_edge_margin_m": edge_margin_m})
+    params = Params().with_overrides({"routes.pass_speed_mps": pass_speed_mps,
+                                      "routes.pass_edge_margin_m": edge_margin_m})
     return params.road.record[0], params.controller.record[0]
 
 
@@ -518,8 +518,8 @@ def test_the_pass_offset_leaves_its_gap_to_the_turned_footprint(turned_offset, o
     (-0.5 m: 0.6 m aligned) rather than 0.5 m to the aligned one (-0.4 m)."""
     obs = standing_car_obs([(20.0, 2.1, 0.0)])
     obs[0, 5:7] = math.cos(0.1), math.sin(0.1)
-    params = Params().with_overrides({"controller.pass_turned_offset": turned_offset,
-                                      "controller.pass_edge_margin_m": 0.5})
+    params = Params().with_overrides({"routes.pass_turned_offset": turned_offset,
+                                      "routes.pass_edge_margin_m": 0.5})
     d = step.pass_offset(obs, straight_path(), 0, 30, 0.0, 0.0, np.zeros(61),
                          SHAPE_CODES["focal-relative"], FP, params.road.record[0],
                          params.controller.record[0], 0.0)
@@ -569,7 +569,7 @@ def ring_offsets(radius_m, turn, speed_mps, feedforward):
     from highway_env.vehicle.kinematics import Vehicle
 
     path = ring_path(radius_m, turn)
-    params = Params().with_overrides({"controller.route_curve_feedforward": feedforward})
+    params = Params().with_overrides({"routes.route_curve_feedforward": feedforward})
     records = tuple(getattr(params, k).record for k in ("field", "road", "controller"))
     dt = 1.0 / 15
     config = step.initial_config(SHAPE_CODES["focal-relative"], dt, Vehicle.LENGTH)
@@ -615,7 +615,7 @@ def test_a_standing_ego_sets_its_wheels_for_the_curve_not_its_heading_error(stan
     0.20 rad); with the heading loop instead (`route_standing_steer` off) it winds up to the
     steering limit, with which it would start off."""
     path = ring_path(25.0, 1)
-    params = Params().with_overrides({"controller.route_standing_steer": standing_steer})
+    params = Params().with_overrides({"routes.route_standing_steer": standing_steer})
     records = tuple(getattr(params, k).record for k in ("field", "road", "controller"))
     config = step.initial_config(SHAPE_CODES["focal-relative"], 1.0 / 15, 5.0)
     state = step.initial_state()
@@ -629,4 +629,4 @@ def test_a_standing_ego_sets_its_wheels_for_the_curve_not_its_heading_error(stan
     if standing_steer:
         assert steering == pytest.approx(curve, abs=1e-6)
     else:
-        assert steering == pytest.approx(params.controller.steer_max_rad)
+        assert steering == pytest.approx(params.steering.steer_max_rad)

@@ -1,4 +1,4 @@
-"""experiments/route_trace.py: the ego and its nearest cars in the path's frame, frame by frame."""
+"""apf_highway.tools.route_trace: the ego and its nearest cars in the path frame, frame by frame."""
 
 import sys
 

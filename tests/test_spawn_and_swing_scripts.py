@@ -1,4 +1,4 @@
-"""experiments/spawn_gaps.py, slow_lane_change.py, overspeed.py, lane_trace.py and
+"""experiments/studies/spawn_gaps.py, slow_lane_change.py, overspeed.py, lane_trace.py and
 two_way_room.py: bad input exits 2 with one line; spawn_gaps judges a seed as the hindsight
 replay does; overspeed's table; lane_trace's entries; two_way_room's room on a test seed."""
 

@@ -1,0 +1,368 @@
+"""Reports from stored results: the tables of one or more result folders as Markdown, one
+self-contained HTML page, and the published tables of the README and docs/ rewritten from the
+stores they name.
+
+A result folder is a bench's `--out` (its results.sqlite, read without writing) or a folder
+holding the episodes.csv it wrote (docs/*/). Every table is computed from the episode rows
+alone (`exports.summarise`, `compare.paired_comparisons`), so a published table can be checked
+against a regeneration at any time (`stale_tables`).
+
+Published tables sit between two comments in a Markdown file:
+
+    <!-- report KIND FOLDER[+FOLDER...] [key=value ...] -->
+    ...the table, written by `publish`...
+    <!-- /report -->
+
+KIND is `short` (collisions, at fault, speed, TTC, comfort, arrived where it applies: the table
+`bench` prints), `full` (every summary column: summary.md's), `paired` (each controller
+against `baseline=NAME`, default centred-ellipse) or `include` (FOLDER is a Markdown table file
+another command wrote, e.g. `apf-highway paper`'s paper_metrics.md, copied as it is); keys
+filter the rows: `env=`, `density=`,
+`controller=` (comma lists) and `params=` (`{}`: the defaults); `metrics=` (comma list) the
+paired table's metrics. FOLDER is relative to the repository root (the file's folder's parent
+for files in docs/).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import re
+from pathlib import Path
+
+from apf_highway.compare import DEFAULT_BASELINE, load_rows, paired_comparisons
+from apf_highway.errors import UsageError
+from apf_highway.exports import (
+    FLAGS,
+    atomic_write_text,
+    markdown_table,
+    summarise,
+    summary_markdown,
+)
+from apf_highway.metrics import applies
+
+KINDS = ("short", "full", "paired", "include")
+MARKER = re.compile(r"<!-- report (?P<spec>[^>]*?) -->\n(?P<body>.*?)<!-- /report -->", re.S)
+FILTERS = ("env", "density", "controller", "params", "baseline", "metrics")
+FIGURES = ("collision_speed.png", "speed_vs_safety.png", "compare.png")
+
+
+def folder_rows(folder: Path) -> list[dict]:
+    """The episode rows of a result folder with numbers as numbers (an episodes.csv holds
+    text); UsageError when it holds none."""
+    folder = Path(folder)
+    stored = folder / "results.sqlite"
+    rows = load_rows(folder if stored.is_file() or not (folder / "episodes.csv").is_file()
+                     else folder / "episodes.csv")
+    text = {"controller", "env", "params", "status", "error"}
+    out = []
+    for r in rows:
+        row = {}
+        for key, value in r.items():
+            if key in text or value in (None, ""):
+                row[key] = value if value is not None else ""
+            else:
+                row[key] = float(value)
+        for flag in FLAGS:
+            if flag in row and row[flag] != "":
+                row[flag] = int(bool(row[flag]))
+        row["seed"] = int(row["seed"])
+        row["params"] = row["params"] or "{}"
+        out.append(row)
+    return out
+
+
+def select(rows: list[dict], filters: dict[str, str]) -> list[dict]:
+    """The rows that pass `filters` (env, density, controller: comma lists; params: exact)."""
+    keep = rows
+    if "env" in filters:
+        keep = [r for r in keep if r["env"] in filters["env"].split(",")]
+    if "controller" in filters:
+        keep = [r for r in keep if r["controller"] in filters["controller"].split(",")]
+    if "density" in filters:
+        wanted = {float(d) for d in filters["density"].split(",")}
+        keep = [r for r in keep if float(r["density"]) in wanted]
+    if "params" in filters:
+        keep = [r for r in keep if r["params"] == filters["params"]]
+    return keep
+
+
+def _pct(rate: float, low: float, high: float) -> str:
+    return f"{100 * rate:.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
+
+
+def short_markdown(summary: list[dict]) -> str:
+    """The short table: collisions and at fault (Wilson 95 %), mean speed (t 95 %), median
+    minimum TTC, nuPlan-comfortable share; `arrived` only where an env of the table has a
+    destination, `overtook` and head-on collisions only where one has an oncoming lane (a dash
+    on the rows of the envs they do not apply to); params only where the rows' differ."""
+    envs = {s["env"] for s in summary}
+    optional = [(name, title) for name, title in (
+        ("arrived", "arrived"), ("overtook", "overtook"), ("head_on", "head-on"))
+        if any(applies({"head_on": "crashed_head_on"}.get(name, name), e) for e in envs)]
+    with_params = len({s["params"] for s in summary}) > 1
+    header = ["controller", "env", "density", *(["params"] if with_params else []), "episodes",
+              "collisions [95 % CI]", "at fault", "mean speed m/s [95 % CI]",
+              "median min TTC s", "comfortable", *(title for _, title in optional)]
+    rows = []
+    for s in summary:
+        cells = [s["controller"], s["env"], f"{s['density']:g}",
+                 *([s["params"]] if with_params else []), str(s["episodes"]),
+                 _pct(s["collision_rate"], s["collision_ci_low"], s["collision_ci_high"]),
+                 f"{100 * s['at_fault_rate']:.0f} %",
+                 f"{s['mean_speed_mps']:.2f} [{s['mean_speed_ci_low']:.2f}, "
+                 f"{s['mean_speed_ci_high']:.2f}]",
+                 f"{s['min_ttc_s']:.2f}", f"{100 * s['comfortable_rate']:.0f} %"]
+        for name, _ in optional:
+            rate = s[f"{name}_rate"]
+            cells.append("–" if rate == "" else f"{100 * rate:.0f} %")
+        rows.append(cells)
+    return markdown_table(header, rows)
+
+
+PAIRED_METRICS = ("crashed", "crashed_at_fault", "mean_speed_mps", "arrived", "comfortable",
+                  "min_ttc_s")
+"""The paired table's metrics unless `metrics=` names others."""
+
+
+def paired_markdown(compared: list[dict], metrics: tuple[str, ...] = PAIRED_METRICS) -> str:
+    """Each controller against the baseline, one row per (controller, env, density, params),
+    one column per metric: the mean difference with its 95 % interval and p (and, for events,
+    the discordant seeds: only the controller / only the baseline)."""
+    present = [m for m in metrics if any(r["metric"] == m for r in compared)]
+    groups: dict[tuple, dict[str, dict]] = {}
+    for r in compared:
+        key = (r["controller"], r["env"], r["density"], r["params"])
+        groups.setdefault(key, {})[r["metric"]] = r
+    with_params = len({k[3] for k in groups}) > 1
+    header = ["controller", "baseline", "env", "density", *(["params"] if with_params else []),
+              "n", *present]
+    rows = []
+    for (controller, env, density, params), by_metric in groups.items():
+        first = next(iter(by_metric.values()))
+        cells = [controller, first["baseline"], env, f"{density:g}",
+                 *([params] if with_params else []), str(first["n"])]
+        for m in present:
+            r = by_metric.get(m)
+            if r is None:
+                cells.append("–")
+                continue
+            scale, unit = (100, " %") if r["test"] == "exact McNemar" else (1, "")
+            cell = (f"{scale * r['mean_diff']:+.2f}{unit} [{scale * r['ci_low']:+.2f}, "
+                    f"{scale * r['ci_high']:+.2f}], p = {r['p_value']:.2g}")
+            if r["only_controller"] != "":
+                cell += f" ({r['only_controller']} / {r['only_baseline']})"
+            cells.append(cell)
+        rows.append(cells)
+    return markdown_table(header, rows) if rows else ""
+
+
+def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) -> str:
+    """One table of `KINDS` from episode rows, after `select`."""
+    filters = filters or {}
+    rows = select(rows, filters)
+    if not rows:
+        raise UsageError(f"no episode rows pass {filters or 'no filter'}")
+    if kind == "short":
+        return short_markdown(summarise(rows))
+    if kind == "full":
+        return summary_markdown(summarise(rows))
+    if kind == "paired":
+        metrics = tuple(filters["metrics"].split(",")) if "metrics" in filters else (
+            PAIRED_METRICS)
+        return paired_markdown(paired_comparisons(rows, filters.get(
+            "baseline", DEFAULT_BASELINE)), metrics)
+    raise UsageError(f"unknown table kind {kind!r}; valid: {', '.join(KINDS)}")
+
+
+def parse_spec(spec: str) -> tuple[str, list[str], dict[str, str]]:
+    """A marker's `KIND FOLDER[+FOLDER...] key=value ...` -> (kind, folders, filters)."""
+    words = spec.split()
+    if len(words) < 2 or words[0] not in KINDS:
+        raise UsageError(f"report marker {spec!r} is not 'KIND FOLDER [key=value ...]' with "
+                         f"KIND one of {', '.join(KINDS)}")
+    filters = {}
+    for word in words[2:]:
+        key, sep, value = word.partition("=")
+        if not sep or key not in FILTERS:
+            raise UsageError(f"report marker {spec!r}: {word!r} is not one of "
+                             f"{', '.join(f + '=...' for f in FILTERS)}")
+        filters[key] = value
+    return words[0], words[1].split("+"), filters
+
+
+def _root_of(path: Path) -> Path:
+    """The folder a file's markers name folders from: the repository root (docs/'s parent)."""
+    folder = path.resolve().parent
+    return folder.parent if folder.name == "docs" else folder
+
+
+def regenerate(path: Path) -> tuple[str, list[str]]:
+    """(the text of the Markdown file `path` with every marked table regenerated, the specs
+    of the tables that changed)."""
+    path = Path(path)
+    text = path.read_text()
+    root = _root_of(path)
+    cache: dict[str, list[dict]] = {}
+    changed = []
+
+    def fill(match: re.Match) -> str:
+        kind, folders, filters = parse_spec(match["spec"])
+        if kind == "include":
+            body = (root / folders[0]).read_text()
+            if body != match["body"]:
+                changed.append(match["spec"])
+            return f"<!-- report {match['spec']} -->\n{body}<!-- /report -->"
+        rows = []
+        for folder in folders:
+            if folder not in cache:
+                cache[folder] = folder_rows(root / folder)
+            rows += cache[folder]
+        body = table(kind, rows, filters)
+        if body != match["body"]:
+            changed.append(match["spec"])
+        return f"<!-- report {match['spec']} -->\n{body}<!-- /report -->"
+
+    return MARKER.sub(fill, text), changed
+
+
+def publish(paths: list[Path]) -> list[tuple[Path, str]]:
+    """Rewrite the marked tables of each Markdown file from their stores; returns the (file,
+    spec) of every table that changed."""
+    changed = []
+    for path in paths:
+        text, specs = regenerate(path)
+        if specs:
+            atomic_write_text(Path(path), text)
+        changed += [(Path(path), spec) for spec in specs]
+    return changed
+
+
+def stale_tables(paths: list[Path]) -> list[tuple[Path, str]]:
+    """The (file, spec) of every marked table that differs from its regeneration."""
+    return [(Path(p), spec) for p in paths for spec in regenerate(Path(p))[1]]
+
+
+# --- the report of result folders --------------------------------------------------------------
+def folder_section(folder: Path, rows: list[dict]) -> tuple[str, list[Path]]:
+    """One folder's Markdown section (its description where the experiment file names one,
+    the short table, the paired tables against centred-ellipse and idm-mobil where they ran)
+    and the figures it holds."""
+    lines = [f"## {folder.name}", "", f"`{folder}`: {len(rows)} episodes, seeds "
+             f"{min(r['seed'] for r in rows)}-{max(r['seed'] for r in rows)}.", "",
+             table("short", rows)]
+    controllers = {r["controller"] for r in rows}
+    for baseline in (DEFAULT_BASELINE, "idm-mobil"):
+        if baseline in controllers and len(controllers) > 1:
+            paired = table("paired", rows, {"baseline": baseline})
+            if paired:
+                lines += ["", f"Paired against {baseline} (same seeds):", "", paired]
+    figures = [folder / name for name in FIGURES if (folder / name).is_file()]
+    figures += sorted(folder.glob("sweep_*.png"))
+    return "\n".join(lines), figures
+
+
+def clips_for(rows: list[dict], videos: Path | None) -> list[Path]:
+    """The clips in `videos` of the envs the rows ran (file names starting with the env id)."""
+    if videos is None or not videos.is_dir():
+        return []
+    envs = {r["env"] for r in rows}
+    return sorted(p for p in videos.iterdir() if p.suffix in (".mp4", ".gif")
+                  and any(p.name.startswith(env + "_") for env in envs))
+
+
+def write_report(folders: list[Path], out: Path, videos: Path | None = None) -> tuple[Path, Path]:
+    """OUT/report.md and OUT/report.html (tables, the folders' figures embedded, links to
+    their clips in `videos`) of the result folders, from their stores alone."""
+    from apf_highway.exports import check_out_dir
+
+    out = check_out_dir(out)
+    sections, pages = [], []
+    for folder in folders:
+        folder = Path(folder)
+        rows = folder_rows(folder)
+        text, figures = folder_section(folder, rows)
+        clips = clips_for(rows, videos)
+        md = text
+        if figures:
+            md += "\n\n" + "\n".join(f"![{f.name}]({_relative(f, out)})" for f in figures)
+        if clips:
+            md += "\n\nClips: " + ", ".join(f"[{c.name}]({_relative(c, out)})" for c in clips)
+        sections.append(md)
+        pages.append((text, figures, clips))
+    out.mkdir(parents=True, exist_ok=True)
+    md_path, html_path = out / "report.md", out / "report.html"
+    atomic_write_text(md_path, "# Results report\n\n" + "\n\n".join(sections) + "\n")
+    atomic_write_text(html_path, report_html(pages, out))
+    return md_path, html_path
+
+
+def _relative(path: Path, out: Path) -> str:
+    import os
+
+    return os.path.relpath(path.resolve(), out.resolve())
+
+
+STYLE = """body{font-family:sans-serif;margin:2em;max-width:90em}
+table{border-collapse:collapse;margin:1em 0;font-size:0.85em}
+th,td{border:1px solid #bbb;padding:0.25em 0.6em;text-align:left}th{background:#eee}
+img{max-width:100%;display:block;margin:1em 0}"""
+
+
+def report_html(pages: list[tuple[str, list[Path], list[Path]]], out: Path) -> str:
+    """One self-contained page: every section's Markdown (headings, paragraphs, tables) as
+    HTML, its figures embedded as data URIs, links to its clips."""
+    body = ["<h1>Results report</h1>"]
+    for text, figures, clips in pages:
+        body.append(markdown_html(text))
+        for figure in figures:
+            data = base64.b64encode(figure.read_bytes()).decode("ascii")
+            body.append(f'<img alt="{html.escape(figure.name)}" '
+                        f'src="data:image/png;base64,{data}">')
+        if clips:
+            links = ", ".join(f'<a href="{html.escape(_relative(c, out))}">'
+                              f"{html.escape(c.name)}</a>" for c in clips)
+            body.append(f"<p>Clips: {links}</p>")
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>apf-highway results</title><style>{STYLE}</style></head>\n<body>\n"
+            + "\n".join(body) + "\n</body></html>\n")
+
+
+def markdown_html(text: str) -> str:
+    """The Markdown this module writes (## headings, paragraphs, pipe tables, `code`) as
+    HTML."""
+    out, table_rows = [], []
+
+    def inline(s: str) -> str:
+        return re.sub(r"`([^`]*)`", r"<code>\1</code>", html.escape(s))
+
+    def flush() -> None:
+        if not table_rows:
+            return
+        head, *rest = table_rows
+        out.append("<table><thead><tr>" + "".join(f"<th>{inline(c)}</th>" for c in head)
+                   + "</tr></thead><tbody>" + "".join(
+                       "<tr>" + "".join(f"<td>{inline(c)}</td>" for c in row) + "</tr>"
+                       for row in rest) + "</tbody></table>")
+        table_rows.clear()
+
+    for line in text.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if not all(set(c) <= {"-", ":"} and c for c in cells):
+                table_rows.append(cells)
+            continue
+        flush()
+        if line.startswith("## "):
+            out.append(f"<h2>{inline(line[3:])}</h2>")
+        elif line.strip():
+            out.append(f"<p>{inline(line)}</p>")
+    flush()
+    return "\n".join(out)
+
+
+def published_files(root: Path) -> list[Path]:
+    """The Markdown files whose tables are published from stores: README.md and docs/*.md."""
+    return [p for p in [root / "README.md", *sorted((root / "docs").glob("*.md"))]
+            if p.is_file()]
+

@@ -1,0 +1,122 @@
+"""`apf-highway report`: tables from stored episodes, the published tables regenerated, the
+HTML page in a real browser (headless Chromium)."""
+
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from test_bench import _fake_metrics
+
+from apf_highway import report
+from apf_highway.cli import main
+from apf_highway.errors import UsageError
+from apf_highway.store import ResultsStore
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _store(folder: Path, env: str = "highway-fast-v0", controllers=("focal-relative",
+                                                                      "centred-ellipse")):
+    with ResultsStore(folder / "results.sqlite") as s:
+        for c in controllers:
+            for seed in range(6):
+                s.record((c, env, 1.0, "{}", seed), _fake_metrics(seed))
+
+
+def test_every_published_table_equals_its_regeneration_from_the_stores():
+    files = report.published_files(ROOT)
+    marked = sum(len(report.MARKER.findall(f.read_text())) for f in files)
+    assert marked >= 8  # README's tables at least: the check is not vacuous
+    assert report.stale_tables(files) == []
+
+
+def test_a_stale_table_is_found_and_rewritten(tmp_path):
+    _store(tmp_path / "run")
+    doc = tmp_path / "page.md"
+    doc.write_text("# t\n\n<!-- report short run -->\n| old |\n<!-- /report -->\n")
+    assert [spec for _, spec in report.stale_tables([doc])] == ["short run"]
+    report.publish([doc])
+    assert report.stale_tables([doc]) == []
+    text = doc.read_text()
+    assert "| centred-ellipse | highway-fast-v0 | 1 | 6 |" in text and "| old |" not in text
+
+
+def test_a_highway_table_shows_no_arrival_and_a_route_table_does(tmp_path):
+    _store(tmp_path / "highway")
+    _store(tmp_path / "exit", env="exit-v0")
+    highway = report.table("short", report.folder_rows(tmp_path / "highway"))
+    exit_ = report.table("short", report.folder_rows(tmp_path / "exit"))
+    assert "arrived" not in highway and "overtook" not in highway
+    assert "arrived" in exit_.splitlines()[0] and "overtook" not in exit_
+    paired = report.table("paired", report.folder_rows(tmp_path / "highway"))
+    assert "arrived" not in paired.splitlines()[0]
+
+
+@pytest.mark.parametrize("spec, message", [("wide docs/highway", "is not 'KIND FOLDER"),
+                                           ("short", "is not 'KIND FOLDER"),
+                                           ("short docs/highway colour=red", "'colour=red'")])
+def test_a_bad_marker_is_refused(spec, message):
+    with pytest.raises(UsageError, match=message):
+        report.parse_spec(spec)
+
+
+def test_the_report_writes_markdown_and_one_self_contained_page(tmp_path, capsys):
+    _store(tmp_path / "run")
+    (tmp_path / "videos").mkdir()
+    (tmp_path / "videos" / "highway-fast-v0_focal-relative_seed1.mp4").write_bytes(b"x")
+    assert main(["report", str(tmp_path / "run"), "--out", str(tmp_path / "out"),
+                 "--videos", str(tmp_path / "videos")]) == 0
+    md = (tmp_path / "out" / "report.md").read_text()
+    page = (tmp_path / "out" / "report.html").read_text()
+    assert "| focal-relative | highway-fast-v0 | 1 | 6 |" in md
+    tables = sum(1 for line in md.splitlines() if line.startswith("|---"))
+    assert page.count("<table>") == tables >= 2  # the short table and the paired one
+    assert "../videos/highway-fast-v0_focal-relative_seed1.mp4" in page
+    assert "src=\"http" not in page and "<link" not in page  # nothing loaded from elsewhere
+
+
+def test_the_report_of_a_folder_without_episodes_is_one_line(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert main(["report", str(tmp_path / "empty"), "--out", str(tmp_path / "o")]) == 2
+    assert "holds no results.sqlite" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+PROBE = """<script>
+window.addEventListener("error", () => { document.title = "script error"; });
+window.addEventListener("load", () => {
+  const images = [...document.images];
+  const drawn = images.filter(i => i.complete && i.naturalWidth > 0).length;
+  const cells = document.querySelectorAll("table td").length;
+  document.title = `tables=${document.querySelectorAll("table").length} cells=${cells} ` +
+                   `images=${images.length} drawn=${drawn}`;
+});
+</script>"""
+
+
+@pytest.mark.skipif(CHROMIUM is None and not os.environ.get("APF_HIGHWAY_REQUIRE_BROWSER"),
+                    reason="no Chromium here (.ci/run installs Debian's)")
+def test_the_html_report_renders_in_headless_chromium(tmp_path):
+    """The page of a real bench folder (docs/other_envs: its tables and PNG figures), opened
+    by Chromium: every table has cells, every figure is drawn, no script error, no console
+    error."""
+    assert CHROMIUM, "APF_HIGHWAY_REQUIRE_BROWSER is set and no chromium is installed"
+    md_path, html_path = report.write_report([ROOT / "docs" / "other_envs"], tmp_path / "out")
+    probed = tmp_path / "probed.html"
+    probed.write_text(html_path.read_text().replace("</body>", PROBE + "</body>"))
+    result = subprocess.run(
+        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-logging=stderr",
+         "--v=0", f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=5000",
+         "--dump-dom", probed.as_uri()], capture_output=True, text=True, timeout=120)
+    title = re.search(r"<title>(.*?)</title>", result.stdout)
+    assert title, result.stderr[-2000:]
+    counts = dict(item.split("=") for item in title.group(1).split())
+    figures = len(re.findall(r"!\[", md_path.read_text()))
+    assert int(counts["tables"]) >= 2 and int(counts["cells"]) > 20
+    assert int(counts["images"]) == figures >= 2 and counts["drawn"] == counts["images"]
+    console = [line for line in result.stderr.splitlines() if "CONSOLE" in line]
+    assert console == [], console
