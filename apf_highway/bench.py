@@ -264,21 +264,25 @@ def spec_from_row(row: dict) -> EpisodeSpec:
 
 
 def _check_names(exp: Experiment) -> None:
+    from apf_highway.driver import check_name
     from apf_highway.highway import ENVS
 
     for c in exp.controllers:
-        if c not in CONTROLLERS:
-            raise UsageError(f"unknown controller {c!r}; valid: {', '.join(CONTROLLERS)}")
+        check_name(c)
     for e in exp.envs:
         if e not in ENVS:
             raise UsageError(f"unknown env {e!r}; valid: {', '.join(ENVS)}")
 
 
-def _run_one(item: tuple[tuple, EpisodeSpec]) -> tuple[tuple, object, str | None]:
-    """Worker: run one episode, never raise (the error is returned and stored)."""
+def _run_one(item: tuple[tuple, EpisodeSpec]) -> tuple[tuple, object, str | UsageError | None]:
+    """Worker: run one episode, never raise: an error is returned, as text to store, or as the
+    UsageError itself where the input is bad (a driver's action outside the action space, a
+    parameter too extreme for the maths), which stops the bench with nothing stored for it."""
     key, spec = item
     try:
         return key, run_episode(spec), None
+    except UsageError as exc:
+        return key, None, UsageError(str(exc))
     except Exception as exc:  # noqa: BLE001 - a failed episode must not stop the sweep
         return key, None, f"{type(exc).__name__}: {exc}"
 
@@ -376,6 +380,8 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
         failed = 0
         runner = _run_ray if backend == "ray" else run_local
         for key, metrics, error in runner(todo, workers, ray_address):
+            if isinstance(error, UsageError):
+                raise error
             with signals.held():  # a signal here stops the run once the row is stored
                 store.record(key, metrics, error)
             failed += error is not None

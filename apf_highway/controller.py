@@ -114,6 +114,17 @@ class APFController:
         self.route: route.Route | None = None
         self._last: Decision | tuple | None = None
 
+    @property
+    def name(self) -> str:
+        """The shape's name, as tables name the driver."""
+        return self.shape
+
+    def env_config(self, env_id: str) -> dict:
+        """The observation and action it needs on `env_id` (`highway.controller_config`)."""
+        from apf_highway.highway import controller_config
+
+        return controller_config(env_id=env_id)
+
     def reset(self, env) -> None:
         """Read the road, the policy period and the action layout of a freshly reset env."""
         core = env.unwrapped

@@ -8,12 +8,13 @@ from dataclasses import dataclass, field
 
 from apf_highway import route
 from apf_highway.controller import APFController
+from apf_highway.driver import built_in_names, make_driver
 from apf_highway.errors import UsageError
-from apf_highway.fields import SHAPES
 from apf_highway.metrics import EpisodeMetrics, MetricsRecorder
 from apf_highway.params import Params
 
-CONTROLLERS = (*SHAPES, "idm-mobil")
+CONTROLLERS = built_in_names()
+"""The built-in controller names (any other driver: `driver.import_driver`)."""
 
 
 @dataclass(frozen=True)
@@ -31,17 +32,6 @@ class EpisodeSpec:
     """Run highway-env's own road instead of `fast_road.FastRoad` (the same results, slower)."""
 
 
-def make_driver(name: str, params: Params):
-    """A driver by controller name: an APFController shape or the IDM+MOBIL reference."""
-    if name == "idm-mobil":
-        from apf_highway.highway import IDMReference
-
-        return IDMReference(params.following.v_des_mps)
-    if name not in SHAPES:
-        raise UsageError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
-    return APFController(name, params)
-
-
 def run_episode(spec: EpisodeSpec, render: bool = False,
                 on_frame: Callable | None = None) -> EpisodeMetrics:
     """Drive one episode to its end (crash or time limit) and return its metrics.
@@ -53,7 +43,7 @@ def run_episode(spec: EpisodeSpec, render: bool = False,
 
     driver = make_driver(spec.controller, spec.params)
     env = make_env(spec.env, density=spec.density, render=render, env_config=spec.env_config,
-                   stock_sim=spec.stock_sim)
+                   stock_sim=spec.stock_sim, driver_config=driver.env_config(spec.env))
     try:
         obs, _ = env.reset(seed=spec.seed)
         return drive(env, driver, obs, on_frame)
@@ -62,7 +52,8 @@ def run_episode(spec: EpisodeSpec, render: bool = False,
 
 
 def drive(env, driver, obs, on_frame: Callable | None = None) -> EpisodeMetrics:
-    """Reset `driver` on the (already reset) env and step until the episode ends."""
+    """Reset `driver` on the (already reset) env and step until the episode ends; an action
+    outside the env's action space (a wrong shape, a non-finite value) is a UsageError."""
     driver.reset(env)
     core = env.unwrapped
     recorder = MetricsRecorder(1.0 / core.config["policy_frequency"], route.plan(core),
@@ -74,6 +65,9 @@ def drive(env, driver, obs, on_frame: Callable | None = None) -> EpisodeMetrics:
         t0 = time.perf_counter()
         action = driver.act(obs)
         t1 = time.perf_counter()
+        if not env.action_space.contains(action):
+            raise UsageError(f"{driver.name}'s act returned {action!r}, not an action of "
+                             f"{env.action_space} (t = {core.time:.2f} s)")
         obs, _, terminated, truncated, _ = env.step(action)
         t2 = time.perf_counter()
         recorder.update(core, t1 - t0, t2 - t1)

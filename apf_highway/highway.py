@@ -239,22 +239,27 @@ def use_offscreen_video_driver() -> None:
 def make_env(env_id: str, density: float | None = None, render: bool = False,
              policy_frequency: int | None = None, duration_s: float | None = None,
              vehicles_count: int | None = None, env_config: dict | None = None,
-             stock_sim: bool = False) -> gym.Env:
+             stock_sim: bool = False, driver_config: dict | None = None) -> gym.Env:
     """An env whose observation and action suit `APFController` (`controller_config`).
 
-    Policy frequency = simulation frequency unless given; `render_mode="rgb_array"` when
+    Policy frequency: `policy_frequency`, else the env config's, else the driver's, else the
+    simulation frequency; `render_mode="rgb_array"` when
     `render`; density -> vehicles_density; env_config: further highway-env config keys
-    (`check_env_config`); the road is `fast_road.FastRoad` (the same results, faster) where the
-    installed highway-env is verified for it, unless `stock_sim`.
+    (`check_env_config`); driver_config: the observation and action a driver asks for
+    (`Driver.env_config`; default `controller_config`'s); the road is `fast_road.FastRoad` (the
+    same results, faster) where the installed highway-env is verified for it, unless
+    `stock_sim`.
     """
     base = default_config(env_id)
     extra = check_env_config(env_id, env_config or {})
+    own = controller_config(env_id=env_id) if driver_config is None else driver_config
     sim_hz = int(extra.get("simulation_frequency", base["simulation_frequency"]))
-    policy_hz = int(policy_frequency or extra.get("policy_frequency") or sim_hz)
+    policy_hz = int(policy_frequency or extra.get("policy_frequency")
+                    or own.get("policy_frequency") or sim_hz)
     if policy_hz <= 0 or sim_hz <= 0 or sim_hz % policy_hz:
         raise UsageError(f"policy frequency {policy_hz} Hz must divide {env_id}'s simulation "
                          f"frequency {sim_hz} Hz")
-    config = {**extra, **controller_config(env_id=env_id), "policy_frequency": policy_hz}
+    config = {**extra, **own, "policy_frequency": policy_hz}
     if density is not None:
         if not (density > 0 and math.isfinite(density)):
             raise UsageError(f"--density {density!r} must be a finite number > 0")
@@ -419,6 +424,11 @@ class IDMReference:
     def __init__(self, target_speed_mps: float) -> None:
         self.target_speed_mps = target_speed_mps
         self.last = None
+
+    def env_config(self, env_id: str) -> dict:
+        """The APF's observation and action (`controller_config`): the IDM car ignores both,
+        and so the traffic is the same as the APF's."""
+        return controller_config(env_id=env_id)
 
     def reset(self, env) -> None:
         core = env.unwrapped

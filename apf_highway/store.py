@@ -80,9 +80,7 @@ class ResultsStore:
         try:
             tables = {r[0] for r in self._run(lambda: self.db.execute(
                 "SELECT name FROM sqlite_master WHERE type = 'table'").fetchall())}
-        except sqlite3.DatabaseError as exc:
-            if isinstance(exc, sqlite3.OperationalError):
-                raise
+        except sqlite3.DatabaseError as exc:  # "file is not a database" (lock waits: `_run`)
             raise UsageError(f"{self.path} is not an apf-highway results store "
                              f"({exc})") from None
         if self.readonly and not tables:

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 from apf_highway.bench import parse_seeds
-from apf_highway.episode import make_driver
+from apf_highway.driver import make_driver
 from apf_highway.errors import UsageError
 from apf_highway.highway import ENVS, make_env
 from apf_highway.metrics import MetricsRecorder

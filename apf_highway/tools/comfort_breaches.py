@@ -30,7 +30,8 @@ from highway_env.vehicle.behavior import IDMVehicle
 from apf_highway import comfort, hindsight
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import select_rows
-from apf_highway.episode import drive, make_driver
+from apf_highway.driver import make_driver
+from apf_highway.episode import drive
 from apf_highway.errors import UsageError
 from apf_highway.highway import make_env
 

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from apf_highway.bench import parse_seeds
-from apf_highway.episode import make_driver
+from apf_highway.driver import make_driver
 from apf_highway.errors import UsageError
 from apf_highway.highway import make_env
 from apf_highway.params import Params
