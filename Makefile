@@ -40,6 +40,7 @@ bench: $(BIN)/apf-highway
 	$(BIN)/apf-highway bench experiments/crossing.toml --out $(OUT)/crossing
 	$(BIN)/apf-highway bench experiments/crossing_long.toml --out $(OUT)/crossing_long
 	$(BIN)/apf-highway bench experiments/oncoming_exit.toml --out $(OUT)/oncoming_exit
+	$(BIN)/apf-highway bench experiments/learned.toml --out $(OUT)/learned
 
 lint: $(BIN)/apf-highway
 	$(BIN)/ruff check apf_highway tests experiments

@@ -268,7 +268,7 @@ def _check_names(exp: Experiment) -> None:
     from apf_highway.highway import ENVS
 
     for c in exp.controllers:
-        check_name(c)
+        check_name(c, exp.envs)
     for e in exp.envs:
         if e not in ENVS:
             raise UsageError(f"unknown env {e!r}; valid: {', '.join(ENVS)}")

@@ -129,7 +129,7 @@ def _check_episode_names(spec) -> None:
     from apf_highway.driver import check_name
     from apf_highway.highway import ENVS, check_env_config
 
-    check_name(spec.controller)
+    check_name(spec.controller, (spec.env,))
     if spec.env not in ENVS:
         raise UsageError(f"unknown env {spec.env!r}; valid: {', '.join(ENVS)}")
     if not 0 <= spec.seed <= MAX_SEED:
@@ -175,12 +175,12 @@ def _sweep_pairs(items: list[str] | None) -> dict[str, str] | None:
 
 def cmd_compare(args) -> int:
     from apf_highway.compare import COLUMNS, load_rows, paired_comparisons
-    from apf_highway.driver import built_in_names, is_imported_name
+    from apf_highway.driver import is_imported_name, known_names
     from apf_highway.exports import atomic_write_text, compare_markdown, csv_text
 
-    if args.baseline not in built_in_names() and not is_imported_name(args.baseline):
+    if args.baseline not in known_names() and not is_imported_name(args.baseline):
         raise UsageError(f"unknown controller {args.baseline!r}; valid: "
-                         f"{', '.join(built_in_names())}, or a pkg.module:attr that ran")
+                         f"{', '.join(known_names())}, or a pkg.module:attr that ran")
     out = check_out_dir(args.out) if args.out else None
     rows = load_rows(args.episodes)
     ran = sorted({r["controller"] for r in rows})

@@ -8,15 +8,18 @@ A driver is any object with
     act(obs) -> action                 # each policy step
 
 (as nuPlan's `AbstractPlanner` or stable-baselines3's `PolicyPredictor` name theirs). The built-in
-names are the four APF shapes and `idm-mobil`; any other driver is named on the command line as
-`pkg.module:attr`, where `attr` is a driver class or a callable returning a driver, importable
-from the current environment. That name is the driver's key in the results store, so a bench's
-workers import it again, and paired tests and clips treat it as they treat a built-in one.
+names are the four APF shapes, `idm-mobil` and the learned `sb3-dqn` (`learned`); any other
+driver is named on the command line as `pkg.module:attr`, where `attr` is a driver class or a
+callable returning a driver, importable from the current environment. That name is the driver's
+key in the results store, so a bench's workers import it again, and paired tests and clips
+treat it as they treat a built-in one.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from typing import Any, Protocol, runtime_checkable
 
 from apf_highway.errors import UsageError
@@ -46,11 +49,14 @@ def is_imported_name(name: str) -> bool:
 
 def import_driver(name: str) -> Driver:
     """The driver `pkg.module:attr` names: `attr` called with no arguments (a class or a
-    factory). UsageError, one line, when the module or attribute does not import or the object
-    is not a driver (naming what it lacks)."""
+    factory), imported from the current environment or the working folder (as `python -m`
+    would find it). UsageError, one line, when the module or attribute does not import or the
+    object is not a driver (naming what it lacks)."""
     module_name, _, attr = name.partition(":")
     if not module_name or not attr:
         raise UsageError(f"controller {name!r} is not pkg.module:attr")
+    if os.getcwd() not in sys.path:
+        sys.path.append(os.getcwd())
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
@@ -86,28 +92,51 @@ def make_driver(name: str, params: Params) -> Driver:
 
     if is_imported_name(name):
         return import_driver(name)
+    if name == "sb3-dqn":
+        from apf_highway.learned import LearnedDQN
+
+        return LearnedDQN()
     if name == "idm-mobil":
         from apf_highway.highway import IDMReference
 
         return IDMReference(params.following.v_des_mps)
     if name not in SHAPES:
-        raise UsageError(f"unknown controller {name!r}; valid: {', '.join(built_in_names())}, "
-                         "or pkg.module:attr for your own driver")
+        raise _unknown(name)
     return APFController(name, params)
 
 
 def built_in_names() -> tuple[str, ...]:
-    """The built-in controller names: the APF shapes and the IDM reference."""
+    """The controllers a bench runs when none are named: the APF shapes and the IDM
+    reference."""
     from apf_highway.fields import SHAPES
 
     return (*SHAPES, "idm-mobil")
 
 
-def check_name(name: str) -> None:
-    """A controller name checked before anything runs: built-in, or an import path that makes a
-    driver (imported once here). UsageError otherwise."""
+LEARNED = ("sb3-dqn",)
+"""Learned built-in drivers (`learned`), run only where named."""
+
+
+def known_names() -> tuple[str, ...]:
+    """Every built-in controller name."""
+    return (*built_in_names(), *LEARNED)
+
+
+def check_name(name: str, envs: tuple[str, ...] = ()) -> None:
+    """A controller name checked before anything runs: built-in (a learned one on an env it was
+    trained for, of `envs`), or an import path that makes a driver (imported once here).
+    UsageError otherwise."""
     if is_imported_name(name):
         import_driver(name)
-    elif name not in built_in_names():
-        raise UsageError(f"unknown controller {name!r}; valid: {', '.join(built_in_names())}, "
-                         "or pkg.module:attr for your own driver")
+    elif name not in known_names():
+        raise _unknown(name)
+    elif name in LEARNED:
+        from apf_highway.learned import check_env
+
+        for env in envs:
+            check_env(name, env)
+
+
+def _unknown(name: str) -> UsageError:
+    return UsageError(f"unknown controller {name!r}; valid: {', '.join(known_names())}, or "
+                      "pkg.module:attr for your own driver")

@@ -131,7 +131,8 @@ def test_the_console_script_reports_bad_input_in_one_line_too():
     assert result.returncode == 2
     assert result.stderr.strip().splitlines() == [
         "apf-highway: error: unknown controller 'nope'; valid: circular, centred-ellipse, "
-        "focal-obstacle, focal-relative, idm-mobil, or pkg.module:attr for your own driver"]
+        "focal-obstacle, focal-relative, idm-mobil, sb3-dqn, or pkg.module:attr for your own "
+        "driver"]
 
 
 def test_episode_json_is_one_object():

@@ -301,7 +301,7 @@ def test_the_worst_case_braking_cap_bounds_only_the_following_limit(stop, cap):
     limit = following_limit(stop, capped)
     assert limit >= -cap - 1e-12
     assert limit >= following_limit(stop, stock)
-    assert following_limit(stop + 0.1, capped) <= limit
+    assert following_limit(stop + 0.1, capped) <= limit + 1e-12  # an ulp where two pieces meet
     if cap >= stock["b_emergency_mps2"]:
         assert limit == following_limit(stop, stock)
     if stop <= stock["follow_engage_mps2"]:

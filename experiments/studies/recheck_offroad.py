@@ -76,9 +76,9 @@ def mismatches(row: dict, metrics) -> list[str]:
 
 def rewrite(folder: Path, rows: list[dict]) -> None:
     """Write the folder's episodes.csv from `rows`, and its summary.csv and summary.md with each
-    group's `offroad_rate` recounted from them, and only the changed groups' rows of the
-    Markdown table written again (every other cell as it was: recomputed from the rounded
-    episodes.csv, the means would move in their sixth digit)."""
+    group's `offroad_rate` recounted from them, and only the changed groups' off-road cells of
+    the Markdown table written again (every other cell as it was: recomputed from the rounded
+    episodes.csv, the means and medians would move in their last digit)."""
     groups: dict[tuple, list[int]] = defaultdict(list)
     for row in rows:
         groups[tuple(row[k] for k in GROUP)].append(int(row["offroad"]))
@@ -95,12 +95,15 @@ def rewrite(folder: Path, rows: list[dict]) -> None:
                for row in summary]  # "": a metric that does not apply to the env
     for row in numbers:
         row["episodes"] = int(row["episodes"])
-    # the table's rows of the changed groups only (the others' cells were formatted from full
-    # precision, which the CSV no longer holds)
+    # the off-road cell of the changed groups' rows only (every other cell was formatted from
+    # full precision, which the CSV no longer holds)
     lines = (folder / "summary.md").read_text().split("\n")
     table = summary_markdown(numbers).split("\n")
+    column = table[0].split(" | ").index("off road")
     for i in changed:
-        lines[i + 2] = table[i + 2]  # after the header and the rule
+        cells = lines[i + 2].split(" | ")  # after the header and the rule
+        cells[column] = table[i + 2].split(" | ")[column]
+        lines[i + 2] = " | ".join(cells)
     atomic_write_text(folder / "episodes.csv", csv_text(rows, EPISODE_COLUMNS))
     atomic_write_text(folder / "summary.csv", csv_text(summary, SUMMARY_COLUMNS))
     atomic_write_text(folder / "summary.md", "\n".join(lines))

@@ -1,0 +1,78 @@
+"""Train the learned baseline `sb3-dqn`: highway-env's own stable-baselines3 recipe for
+highway-fast-v0 (its `scripts/sb3_highway_dqn.py`: DQN, MlpPolicy with two layers of 256,
+learning rate 5e-4, buffer 15,000, learning starts 200, batch 32, gamma 0.8, one gradient step
+per env step, target update every 50, 2e4 steps), on the env's own default observation and
+action, seed 0. Writes the Q-network's weights and a few recorded observations with the actions
+the torch policy took (the numpy forward pass is tested against them) to
+apf_highway/learned/highway_fast_dqn.npz, and prints the training's last episode returns and
+lengths.
+
+    pip install '.[rl]'
+    python experiments/training/train_highway_dqn.py [--steps 20000] [--seed 0]
+"""
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import highway_env  # noqa: F401  (registers the envs)
+import numpy as np
+
+OUT = Path(__file__).resolve().parents[2] / "apf_highway" / "learned" / "highway_fast_dqn.npz"
+ENV_ID = "highway-fast-v0"
+REFERENCE_SEEDS = range(0, 5)
+"""Tuning seeds whose observations (with the torch policy's actions) are stored for the test."""
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=20_000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    try:
+        import torch
+        from stable_baselines3 import DQN
+        from stable_baselines3.common.monitor import Monitor
+    except ImportError:
+        print("train_highway_dqn: needs torch and stable-baselines3: pip install '.[rl]'",
+              file=sys.stderr)
+        return 2
+    torch.set_num_threads(1)
+    env = Monitor(gym.make(ENV_ID))
+    model = DQN("MlpPolicy", env, policy_kwargs={"net_arch": [256, 256]}, learning_rate=5e-4,
+                buffer_size=15_000, learning_starts=200, batch_size=32, gamma=0.8, train_freq=1,
+                gradient_steps=1, target_update_interval=50, seed=args.seed, verbose=0)
+    start = time.monotonic()
+    model.learn(args.steps)
+    returns, lengths = env.get_episode_rewards(), env.get_episode_lengths()
+    print(f"{args.steps} steps in {time.monotonic() - start:.0f} s; last 20 episodes: return "
+          f"{np.mean(returns[-20:]):.1f}, length {np.mean(lengths[-20:]):.1f}")
+    layers = [m for m in model.q_net.q_net if isinstance(m, torch.nn.Linear)]
+    weights = {f"w{k}": layer.weight.detach().numpy().astype(np.float32)
+               for k, layer in enumerate(layers)}
+    biases = {f"b{k}": layer.bias.detach().numpy().astype(np.float32)
+              for k, layer in enumerate(layers)}
+    observations, actions = [], []
+    for seed in REFERENCE_SEEDS:
+        plain = gym.make(ENV_ID)
+        obs, _ = plain.reset(seed=seed)
+        done = False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            observations.append(np.asarray(obs, dtype=np.float32))
+            actions.append(int(action))
+            obs, _, terminated, truncated, _ = plain.step(action)
+            done = terminated or truncated
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(OUT, **weights, **biases, observations=np.array(observations),
+                        actions=np.array(actions), steps=args.steps, seed=args.seed,
+                        returns=np.array(returns, dtype=np.float32),
+                        lengths=np.array(lengths, dtype=np.int32))
+    print(f"wrote {OUT} ({len(actions)} reference steps)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
