@@ -45,7 +45,6 @@ from apf_highway.scene import (
     ObservationError,
     Scene,
     build_scene,
-    check_finite,
     straight_scene,
 )
 
@@ -169,8 +168,6 @@ class APFController:
                                "freshly reset env first")
         obs = np.ascontiguousarray(obs, dtype=np.float64)
         readable = obs.ndim == 2 and obs.shape[1] == len(FEATURES)
-        if readable:
-            check_finite(obs)
         if self.route is not None:
             accel, steering = self._route_act(obs, readable)
         else:

@@ -264,8 +264,9 @@ def build_scene(obs: np.ndarray, tracker: LaneTracker, bound_for: tuple | None =
     obs = np.asarray(obs, dtype=np.float64)
     if obs.ndim != 2 or obs.shape[1] != len(FEATURES):
         read_observation(obs)  # raises the error naming the expected features
+    check_finite(obs)
     ego = obs[0]
-    if not (ego[0] > PRESENCE_MIN and math.isfinite(ego.sum())):
+    if not ego[0] > PRESENCE_MIN:
         raise ObservationError("the ego row of the observation is missing or not finite")
     index, road, coords = tracker.locate(obs[0, 1:3], math.atan2(ego[6], ego[5]), bound_for)
     current = road.lanes.index(index)

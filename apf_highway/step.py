@@ -87,8 +87,9 @@ NO_LANE = -1
 """A lane position meaning none (no target, no origin)."""
 OFF_ROAD = -1
 """`StepResult.lane` when the ego is no longer on the road lengthwise."""
-BAD_EGO_ROW = -2
-"""`StepResult.lane` when the observation's ego row is absent or not finite."""
+BAD_OBSERVATION = -2
+"""`StepResult.lane` when the observation's ego row is absent, or a present row (the ego's
+included) holds a non-finite value (`readable`): the Python path then names what is wrong."""
 
 # --- the tables and records the kernels read and keep ---------------------------------------------
 # Columns of a road table (`scene.Road.straight`): one row per lane of a straight road.
@@ -170,7 +171,7 @@ class LaneScene(NamedTuple):
 
 
 class StepResult(NamedTuple):
-    """A step's answer: the ego's lane (or `OFF_ROAD`, `BAD_EGO_ROW`: then nothing was
+    """A step's answer: the ego's lane (or `OFF_ROAD`, `BAD_OBSERVATION`: then nothing was
     computed), acceleration [m/s^2], steering [rad], target lane."""
 
     lane: int
@@ -229,6 +230,22 @@ def braking_need(closing_mps, room_m):
 def wrap_to_pi(angle):
     """Angle wrapped to [-pi, pi) [rad]."""
     return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+@_jit
+def readable(obs):
+    """The ego row is present and every row that is present (presence above `PRESENCE_MIN`, or
+    itself not finite) holds finite values only: what `scene.check_finite` asks, at the cost
+    of one pass over the rows."""
+    if not obs[0, 0] > PRESENCE_MIN:
+        return False
+    for i in range(obs.shape[0]):
+        if obs[i, 0] <= PRESENCE_MIN:  # absent (a NaN presence fails this test)
+            continue
+        for j in range(obs.shape[1]):
+            if not math.isfinite(obs[i, j]):
+                return False
+    return True
 
 
 @_jit
@@ -1127,11 +1144,10 @@ def straight_step(obs, table, roles, config, state, field, road, controller):
     """The whole policy step on a straight road table and its lane roles (`ROLE_COLUMNS`):
     `perceive_straight`, then `control_step`.
     Returns a `StepResult`'s fields as a plain tuple (`entry_result`), whose lane is `OFF_ROAD`
-    when the ego is no longer on this road lengthwise, `BAD_EGO_ROW` when the ego row of `obs`
-    is absent or not finite (then the state is untouched and the caller takes the checked Python
-    path)."""
-    if not (obs[0, 0] > PRESENCE_MIN and np.isfinite(obs[0]).all()):
-        return entry_result(StepResult(BAD_EGO_ROW, 0.0, 0.0, NO_LANE))
+    when the ego is no longer on this road lengthwise, `BAD_OBSERVATION` when `obs` is not
+    `readable` (then the state is untouched and the caller takes the checked Python path)."""
+    if not readable(obs):
+        return entry_result(StepResult(BAD_OBSERVATION, 0.0, 0.0, NO_LANE))
     lane, lane_d, ego_sd, ego_v, obs_sd, obs_v, _, heading, speed = perceive_straight(obs, table,
                                                                                       -1)
     if lane < 0:
@@ -1680,10 +1696,10 @@ def route_step(obs, path, config, state, field, road, controller):
     the path, the cars' conflicts on it (`conflicts`), the desired speed (`route_speed`), the
     commands. The ego keeps the route's lane (no lane changes); it moves across within it to
     pass cars that stand beside its path (`pass_offset`). Returns a `StepResult`'s fields
-    as a plain tuple (`entry_result`; lane 0, `BAD_EGO_ROW` when the ego row of `obs` is absent
-    or not finite, the state then untouched)."""
-    if not (obs[0, 0] > PRESENCE_MIN and np.isfinite(obs[0]).all()):
-        return entry_result(StepResult(BAD_EGO_ROW, 0.0, 0.0, NO_LANE))
+    as a plain tuple (`entry_result`; lane 0, `BAD_OBSERVATION` when `obs` is not `readable`,
+    the state then untouched)."""
+    if not readable(obs):
+        return entry_result(StepResult(BAD_OBSERVATION, 0.0, 0.0, NO_LANE))
     fp, rp, cp = field[0], road[0], controller[0]
     cf, st = config[0], state[0]
     heading = math.atan2(obs[0, 6], obs[0, 5])
