@@ -81,8 +81,8 @@ def read_observation(obs: np.ndarray, features: tuple[str, ...] = FEATURES
             f"{', '.join(features)}")
     if features != FEATURES:
         obs = obs[:, [features.index(name) for name in FEATURES]]
-    ego = obs[0]
     check_finite(obs)
+    ego = obs[0]
     if not ego[0] > PRESENCE_MIN:
         raise ObservationError("the ego row of the observation is missing or not finite")
     others = obs[1:]
@@ -262,17 +262,11 @@ def build_scene(obs: np.ndarray, tracker: LaneTracker, bound_for: tuple | None =
     path (`perceive_straight`); curved ones go through the lanes' `local_coordinates`.
     """
     obs = np.asarray(obs, dtype=np.float64)
-    if obs.ndim != 2 or obs.shape[1] != len(FEATURES):
-        read_observation(obs)  # raises the error naming the expected features
-    check_finite(obs)
-    ego = obs[0]
-    if not ego[0] > PRESENCE_MIN:
-        raise ObservationError("the ego row of the observation is missing or not finite")
-    index, road, coords = tracker.locate(obs[0, 1:3], math.atan2(ego[6], ego[5]), bound_for)
+    ego_p, ego_v, obs_p, obs_v, heading = read_observation(obs)  # the one check of its rows
+    index, road, coords = tracker.locate(ego_p, heading, bound_for)
     current = road.lanes.index(index)
     if road.straight is not None:
         return straight_scene(obs, road, current)
-    ego_p, ego_v, obs_p, obs_v, heading = read_observation(obs)
     sd, v = to_lane_frame(road.objects[current], np.vstack([ego_p, obs_p]),
                           np.vstack([ego_v, obs_v]))
     return _scene(road, current, coords[current, 1] - coords[:, 1], sd[0], v[0], sd[1:], v[1:],
