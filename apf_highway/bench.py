@@ -27,8 +27,8 @@ from apf_highway.errors import RunError, UsageError
 from apf_highway.params import Params, differing_overrides, normalise_overrides, split_key
 from apf_highway.store import ResultsStore, canonical_params
 
-EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "set", "sweep", "env", "workers",
-                   "backend", "baseline", "stock_sim", "description")
+EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "params", "set", "sweep", "env",
+                   "workers", "backend", "baseline", "stock_sim", "description")
 STOCK_SIM_KEY = "sim.stock"
 """A row run on highway-env's own road carries `"sim.stock": true` in its params; rows without it
 ran on `fast_road.FastRoad` (verified to drive the same episodes)."""
@@ -193,7 +193,15 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
     if "densities" in merged:
         exp = replace(exp, densities=tuple(_density(d) for d in _as_list(merged["densities"])))
     fixed, sweep = {}, {}
-    for key, value in {**data.get("set", {}), **(overrides.get("set") or {})}.items():
+    from_file = {}
+    if "params" in data:  # a params file, relative to the experiment file; [set] goes over it
+        if not isinstance(data["params"], str):
+            raise UsageError(f"{path}: params = {data['params']!r} must be a params file's path")
+        from apf_highway.params import load_params_file
+
+        from_file = load_params_file(Path(path).parent / data["params"])
+    for key, value in {**from_file, **data.get("set", {}),
+                       **(overrides.get("set") or {})}.items():
         split_key(key)
         values = parse_values(key, value)
         if len(values) == 1:

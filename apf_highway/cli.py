@@ -55,18 +55,29 @@ def _set_pairs(items: list[str] | None) -> dict[str, str]:
     return pairs
 
 
-def episode_spec(env: str, controller: str, seed: int, set_items: list[str] | None = None,
-                 env_set_items: list[str] | None = None, density: float | None = None,
-                 stock_sim: bool = False):
-    """The `EpisodeSpec` a command line names: `--set` items (`section.key=value`, one value
-    each) and `--env-set` items (highway-env config keys), every name and value checked
-    (UsageError, one line). Used by `apf-highway episode` and the experiments' scripts."""
-    from apf_highway.episode import EpisodeSpec
-    from apf_highway.params import Params
+def _params_overrides(params_file: str | None, set_items: list[str] | None) -> dict:
+    """The parameter values of `--params FILE` with the `--set` items (one value each) on
+    top."""
+    from apf_highway.params import load_params_file
 
     overrides = _set_pairs(set_items)
     if any("," in v for v in overrides.values()):
-        raise UsageError("episode takes one value per --set key; sweeps belong to bench")
+        raise UsageError("episode and video take one value per --set key; sweeps belong to "
+                         "bench")
+    return {**(load_params_file(params_file) if params_file else {}), **overrides}
+
+
+def episode_spec(env: str, controller: str, seed: int, set_items: list[str] | None = None,
+                 env_set_items: list[str] | None = None, density: float | None = None,
+                 stock_sim: bool = False, params_file: str | None = None):
+    """The `EpisodeSpec` a command line names: `--params FILE` values, `--set` items
+    (`section.key=value`, one value each) on top, and `--env-set` items (highway-env config
+    keys), every name and value checked (UsageError, one line). Used by `apf-highway episode`
+    and the experiments' scripts."""
+    from apf_highway.episode import EpisodeSpec
+    from apf_highway.params import Params
+
+    overrides = _params_overrides(params_file, set_items)
     spec = EpisodeSpec(env, controller, seed, density, Params().with_overrides(overrides),
                        _env_pairs(env_set_items), stock_sim)
     _check_episode_names(spec)
@@ -90,7 +101,7 @@ def cmd_episode(args) -> int:
     from apf_highway.episode import run_episode
 
     spec = episode_spec(args.env, args.controller, args.seed, args.set, args.env_set,
-                        args.density, args.stock_sim)
+                        args.density, args.stock_sim, args.params)
     if args.video:
         from apf_highway.video import check_video_path, record_episode
 
@@ -102,7 +113,8 @@ def cmd_episode(args) -> int:
     if args.json:
         print(json.dumps(_plain({"env": spec.env, "controller": spec.controller,
                                  "seed": spec.seed, "density": spec.density,
-                                 "params": _set_pairs(args.set), **metrics}),
+                                 "params": _params_overrides(args.params, args.set),
+                                 **metrics}),
                          allow_nan=False))
     else:
         print(f"{spec.controller} on {spec.env}, seed {spec.seed}"
@@ -139,9 +151,13 @@ def _check_episode_names(spec) -> None:
 
 def cmd_bench(args) -> int:
     from apf_highway.bench import load_experiment, run_bench
+    from apf_highway.params import load_params_file
 
+    # the experiment file's [set], then the params file, then --set
+    settings = {**(load_params_file(args.params) if args.params else {}),
+                **(_sweep_pairs(args.set) or {})}
     flags = {"envs": args.env, "controllers": args.controllers, "seeds": args.seeds,
-             "densities": args.density, "set": _sweep_pairs(args.set),
+             "densities": args.density, "set": settings or None,
              "env": _env_pairs(args.env_set) or None, "stock_sim": args.stock_sim or None}
     check_out_dir(args.out)
     exp, options = load_experiment(args.experiment, flags)
@@ -236,7 +252,7 @@ def cmd_video(args) -> int:
     from apf_highway.video import record_comparison
 
     out = check_out_dir(args.out)
-    params = Params().with_overrides(_set_pairs(args.set))
+    params = Params().with_overrides(_params_overrides(args.params, args.set))
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     if not names:
         raise UsageError(f"--controllers {args.controllers!r} names no controller; e.g. "
@@ -255,6 +271,10 @@ def cmd_video(args) -> int:
     return 0
 
 
+PARAMS_HELP = ("a TOML of parameter values with the keys of --set (following.a_max_mps2 = "
+               "2.3); over an experiment file's [set], under --set")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="apf-highway", description="APF controllers with relative-velocity "
                      "focal ellipses for highway-env: episodes, benchmarks, the paper's figures "
@@ -268,8 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="circular, centred-ellipse, focal-obstacle, focal-relative, idm-mobil")
     ep.add_argument("--seed", type=int, default=1000, help="passed to env.reset(seed=...)")
     ep.add_argument("--density", type=float, help="vehicles_density (highway envs)")
+    ep.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
     ep.add_argument("--set", action="append", metavar="KEY=VALUE",
-                    help="a parameter, e.g. field.kv=0.2 (repeatable)")
+                    help="a parameter, e.g. field.kv=0.2 (repeatable; on top of --params)")
     ep.add_argument("--env-set", action="append", metavar="KEY=VALUE",
                     help="a highway-env config key, e.g. lanes_count=3 (repeatable)")
     ep.add_argument("--stock-sim", action="store_true",
@@ -287,6 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--controllers", help="comma list, e.g. focal-relative,idm-mobil")
     be.add_argument("--seeds", help="A:B (seeds A..B-1) or a,b,c")
     be.add_argument("--density", action="append", help="vehicles_density (repeatable)")
+    be.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
     be.add_argument("--set", action="append", metavar="KEY=V1[,V2...]",
                     help="parameter; several values sweep over them (grid over keys)")
     be.add_argument("--env-set", action="append", metavar="KEY=VALUE",
@@ -342,6 +364,7 @@ def build_parser() -> argparse.ArgumentParser:
     vi.add_argument("--controllers", default="focal-relative,centred-ellipse")
     vi.add_argument("--seed", type=int, default=1000)
     vi.add_argument("--density", type=float)
+    vi.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
     vi.add_argument("--set", action="append", metavar="KEY=VALUE")
     vi.add_argument("--env-set", action="append", metavar="KEY=VALUE",
                     help="a highway-env config key, e.g. lanes_count=3 (repeatable)")

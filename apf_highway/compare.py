@@ -4,8 +4,9 @@ Two drivers that ran the same env, density, params and seeds met the same traffi
 so the per-seed difference is the fair comparison; separate per-driver intervals waste that
 pairing. For every (controller, baseline, env, density, params) group and metric:
 
-- continuous metrics: n paired seeds, the mean of the differences (controller - baseline) with
-  its Student-t 95 % interval, and the two-sided Wilcoxon signed-rank p-value;
+- continuous metrics (the score among them): n paired seeds, the mean of the differences
+  (controller - baseline) with its Student-t 95 % interval, and the two-sided Wilcoxon
+  signed-rank p-value;
 - events (crashed, crashed_at_fault, comfortable, ttc_ok, arrived, crashed_head_on,
   overtook): the mean difference of the
   0/1 values with the same interval, the discordant pairs (only the controller, only the
@@ -20,10 +21,9 @@ from apf_highway.metrics import applies
 from apf_highway.stats import mcnemar_exact_p, mean_interval, signed_rank_p
 
 DEFAULT_BASELINE = "centred-ellipse"
-CONTINUOUS = ("mean_speed_mps", "route_progress_m", "rms_jerk_mps3", "min_ttc_s",
-              "min_ttc_projected_s",
-              "lane_changes", "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3",
-              "max_abs_lat_accel_mps2", "cars_passed")
+CONTINUOUS = ("score", "score_pace", "mean_speed_mps", "route_progress_m", "rms_jerk_mps3",
+              "min_ttc_s", "min_ttc_projected_s", "lane_changes", "max_abs_lon_jerk_mps3",
+              "max_abs_jerk_mps3", "max_abs_lat_accel_mps2", "cars_passed")
 EVENTS = ("crashed", "crashed_at_fault", "comfortable", "ttc_ok", "arrived", "crashed_head_on",
           "overtook")
 COLUMNS = ("controller", "baseline", "env", "density", "params", "metric", "test", "n",

@@ -29,7 +29,9 @@ EPISODE_COLUMNS = ("controller", "env", "seed", "density", "params", "crashed", 
                    "max_abs_lat_accel_mps2", "max_abs_yaw_rate_radps",
                    "max_abs_yaw_accel_radps2", "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3",
                    "comfortable", "arrived", "route_progress_m", "crashed_head_on",
-                   "cars_passed", "overtook")
+                   "cars_passed", "overtook", "score", "score_pace", "progress_ratio",
+                   "limit_progress_m", "pace_progress_m", "mean_overspeed_mps",
+                   "against_flow_m")
 FLAGS = ("crashed", "offroad", "crashed_at_fault", "ttc_ok", "speed_limit_ok", "comfortable",
          "arrived", "crashed_head_on", "overtook")
 RATES = {"at_fault": "crashed_at_fault", "comfortable": "comfortable", "ttc_ok": "ttc_ok",
@@ -43,7 +45,9 @@ SUMMARY_COLUMNS = ("controller", "env", "density", "params", "episodes", "collis
                    *(f"{name}{part}" for name in RATES
                      for part in ("_rate", "_ci_low", "_ci_high")),
                    "max_abs_lon_jerk_mps3", "max_abs_jerk_mps3", "min_ttc_projected_s",
-                   "route_progress_m", "cars_passed")
+                   "route_progress_m", "cars_passed", "score", "score_ci_low",
+                   "score_ci_high", "score_pace", "score_pace_ci_low", "score_pace_ci_high",
+                   "progress_ratio")
 
 
 def check_out_dir(path, flag: str = "--out") -> Path:
@@ -158,6 +162,8 @@ def summarise(rows: list[dict]) -> list[dict]:
             "min_ttc_projected_s": _median(items, "min_ttc_projected_s"),
             "route_progress_m": _mean(items, "route_progress_m"),
             "cars_passed": _mean(items, "cars_passed"),
+            **_mean_interval(items, "score"), **_mean_interval(items, "score_pace"),
+            "progress_ratio": _mean(items, "progress_ratio"),
         })
     return summary
 
@@ -172,6 +178,15 @@ def _rate(items, flag) -> tuple[float, float, float]:
         return (float("nan"),) * 3
     k = sum(int(bool(r[flag])) for r in items)
     return (k / len(items), *wilson_interval(k, len(items)))
+
+
+def _mean_interval(items, key) -> dict:
+    """`key`, `key_ci_low`, `key_ci_high`: a column's mean with its Student-t 95 % interval;
+    NaN where rows lack it."""
+    values = [r.get(key, "") for r in items]
+    mean, low, high = (float("nan"),) * 3 if "" in values else mean_interval(
+        float(v) for v in values)
+    return {key: mean, f"{key}_ci_low": low, f"{key}_ci_high": high}
 
 
 def _mean(items, key) -> float:

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from apf_highway import safety
+from apf_highway import score as scoring
 from apf_highway.comfort import Comfort, comfort
 from apf_highway.lane_frame import to_lane_frame
 from apf_highway.route import Route
@@ -74,6 +75,13 @@ class EpisodeMetrics:
     crashed_head_on: bool
     cars_passed: int
     overtook: bool
+    mean_overspeed_mps: float
+    against_flow_m: float
+    limit_progress_m: float
+    pace_progress_m: float
+    progress_ratio: float
+    score: float
+    score_pace: float
 
     def to_dict(self) -> dict:
         """The metrics as plain Python values (bool, int, float; never a numpy scalar), so
@@ -108,6 +116,9 @@ class MetricsRecorder:
         self.passed_ids: set[int] = set()  # ... and later behind it
         self.min_ttc_projected = np.inf
         self.max_overspeed = 0.0
+        self.overspeed_s = 0.0  # the integral of max(0, speed - limit) [m]
+        self.limit_s = 0.0  # the integral of the ego's lane's speed limit [m]
+        self.pace: list[float] = []  # the surrounding traffic's speed at each step [m/s]
 
     def update(self, core, controller_s: float | None = None, env_step_s: float | None = None
                ) -> None:
@@ -121,14 +132,17 @@ class MetricsRecorder:
         self.crashed |= bool(ego.crashed)
         self.velocity.append(np.array(ego.velocity, dtype=float))
         self.heading.append(float(ego.heading))
-        if lane.speed_limit:
-            self.max_overspeed = max(self.max_overspeed, float(ego.speed - lane.speed_limit))
+        limit = float(lane.speed_limit or 0.0)
+        if limit:
+            self.max_overspeed = max(self.max_overspeed, float(ego.speed - limit))
+            self.overspeed_s += max(0.0, float(ego.speed) - limit) * self.dt
+        self.limit_s += limit * self.dt
         self.offroad |= not on_road(core.road.network, ego)
         self._progress(ego)
         s_ego, _ = lane.local_coordinates(ego.position)
         heading_err = ego.heading - lane.heading_at(s_ego)
         self.speeds.append(float(ego.speed * np.cos(heading_err)))
-        self._neighbours(core, ego, lane, s_ego)
+        self._neighbours(core, ego, lane, s_ego, limit)
         index = ego.lane_index
         if self.last_lane is not None and index[:2] == self.last_lane[:2] \
                 and index[2] != self.last_lane[2]:
@@ -156,8 +170,10 @@ class MetricsRecorder:
             self.arrived |= tuple(ego.lane_index[:2]) == tuple(self.route.lanes[-1][:2]) or (
                 s >= self.route.end_s_m)
 
-    def _neighbours(self, core, ego, lane, s_ego: float) -> None:
-        """Update the minimum bumper gap to any car and the minimum TTC to the leader."""
+    def _neighbours(self, core, ego, lane, s_ego: float, limit: float) -> None:
+        """Update the minimum bumper gap to any car, the minimum TTC to the leader and the
+        traffic's pace (the mean speed along the ego's lane of the same-direction cars within
+        `GAP_SEARCH_RADIUS_M`; the lane's speed limit `limit` [m/s] where there are none)."""
         others = [v for v in core.road.vehicles if v is not ego
                   and np.linalg.norm(v.position - ego.position) < GAP_SEARCH_RADIUS_M]
         if others and not ego.crashed:
@@ -173,6 +189,10 @@ class MetricsRecorder:
             box = np.maximum(np.abs(rel) - [ego.LENGTH, ego.WIDTH], 0.0)
             self.min_gap = min(self.min_gap, float(np.hypot(box[:, 0], box[:, 1]).min()))
             self._passing(ego, others, rel[:, 0])
+            same = [abs(_wrap(v.heading - ego.heading)) <= HEAD_ON_RAD for v in others]
+            self.pace.append(float(v_sd[1:, 0][same].mean()) if any(same) else limit)
+        else:
+            self.pace.append(limit)
         front, _ = core.road.neighbour_vehicles(ego, ego.lane_index)
         if front is not None:
             s_front, _ = lane.local_coordinates(front.position)
@@ -209,6 +229,22 @@ class MetricsRecorder:
         ttc = float(min(self.min_ttc_projected, TTC_CAP_S))
         accel = np.diff(speeds) / self.dt
         jerk = np.diff(accel) / self.dt
+        duration = len(self.speeds) * self.dt
+        # without a destination nothing can be reached (arrived 0) and the route is straight
+        # on: its progress is the distance driven
+        on_route = self.route is not None and self.route_start_m is not None
+        progress = float(self.route_max_m - self.route_start_m) if on_route else float(
+            speeds.sum() * self.dt)
+        cap = float(self.route.end_s_m - self.route_start_m) if on_route else np.inf
+        limit_progress = float(min(self.limit_s, cap))
+        pace_progress = float(min(np.mean(self.pace) * duration, cap)) if self.pace else 0.0
+        mean_overspeed = self.overspeed_s / duration if duration else 0.0
+        against = against_flow_m(speeds, self.dt) if self.speeds else 0.0
+        terms = {"crashed_at_fault": self.crashed_at_fault, "offroad": self.offroad,
+                 "against_flow_m": against, "progress_m": progress, "arrived": self.arrived,
+                 "ttc_ok": ttc >= safety.TTC_OK_S, "mean_overspeed_mps": mean_overspeed,
+                 "comfortable": comfy.comfortable}
+        by_limit = scoring.score(**terms, reference_m=limit_progress)
         return EpisodeMetrics(
             crashed=self.crashed, offroad=self.offroad,
             sim_time_s=len(self.speeds) * self.dt,
@@ -227,15 +263,18 @@ class MetricsRecorder:
             max_overspeed_mps=self.max_overspeed,
             speed_limit_ok=self.max_overspeed <= MAX_OVERSPEED_MPS,
             **comfy.to_dict(),
-            # without a destination nothing can be reached (arrived 0) and the route is
-            # straight on: its progress is the distance driven
             arrived=self.arrived,
-            route_progress_m=float(self.route_max_m - self.route_start_m) if (
-                self.route is not None and self.route_start_m is not None) else float(
-                speeds.sum() * self.dt),
+            route_progress_m=progress,
             crashed_head_on=self.crashed_head_on,
             cars_passed=len(self.passed_ids),
             overtook=bool(self.passed_ids),
+            mean_overspeed_mps=float(mean_overspeed),
+            against_flow_m=float(against),
+            limit_progress_m=limit_progress,
+            pace_progress_m=pace_progress,
+            progress_ratio=by_limit.progress,
+            score=by_limit.value,
+            score_pace=scoring.score(**terms, reference_m=pace_progress).value,
         )
 
 
@@ -264,6 +303,17 @@ def on_road(network, vehicle) -> bool:
             if len(sides) == 2:  # beside a lane on either side
                 return True
     return False
+
+
+def against_flow_m(forward_speeds: np.ndarray, dt_s: float) -> float:
+    """The largest distance moved against the lane's direction within one window of
+    `score.DIRECTION_WINDOW_S` [m] (0 when never), from the forward speeds along the ego's lane
+    at each step [m/s] and the step [s]."""
+    window = max(1, int(round(scoring.DIRECTION_WINDOW_S / dt_s)))
+    moved = np.convolve(np.asarray(forward_speeds, dtype=float) * dt_s, np.ones(window),
+                        mode="valid") if len(forward_speeds) >= window else np.array(
+        [np.sum(forward_speeds) * dt_s])
+    return float(max(0.0, -moved.min()))
 
 
 def _wrap(angle: float) -> float:

@@ -527,6 +527,35 @@ def differing_overrides(overrides: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in normalise_overrides(overrides).items() if v != default_value(k)}
 
 
+def load_params_file(path) -> dict[str, Any]:
+    """The parameter values of a params file (`--params FILE`): a TOML of `section.key = value`
+    lines (`following.a_max_mps2 = 2.3`, or the same keys under `[following]`), one value per
+    key, each checked as `--set` checks it. UsageError, one line, for a file that cannot be
+    read or parsed, an unknown key or a bad value."""
+    import tomllib
+
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except OSError as exc:
+        raise UsageError(f"cannot read params file {path}: {exc.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, RecursionError) as exc:
+        raise UsageError(f"malformed params file {path}: {exc}") from None
+    values: dict[str, Any] = {}
+    for head, value in data.items():
+        items = value.items() if isinstance(value, dict) else [(None, value)]
+        for key, item in items:
+            dotted = head if key is None else f"{head}.{key}"
+            if isinstance(item, dict | list):
+                raise UsageError(f"{path}: {dotted} must be one value (a number or true/false); "
+                                 "a params file holds one setting per key, sweeps belong to "
+                                 "bench --set")
+            split_key(dotted)
+            values[dotted] = item
+    normalise_overrides(values)
+    return values
+
+
 def parse_assignment(text: str) -> tuple[str, str]:
     """`key=value` -> (key, value); UsageError if there is no '='."""
     if "=" not in text:

@@ -92,22 +92,24 @@ def _pct(rate: float, low: float, high: float) -> str:
 
 
 def short_markdown(summary: list[dict]) -> str:
-    """The short table: collisions and at fault (Wilson 95 %), mean speed (t 95 %), median
-    minimum TTC, nuPlan-comfortable share; `arrived` only where an env of the table has a
-    destination, `overtook` and head-on collisions only where one has an oncoming lane (a dash
-    on the rows of the envs they do not apply to); params only where the rows' differ."""
+    """The short table: the driving score (mean, t 95 %), collisions and at fault (Wilson
+    95 %), mean speed (t 95 %), median minimum TTC, nuPlan-comfortable share; `arrived` only
+    where an env of the table has a destination, `overtook` and head-on collisions only where
+    one has an oncoming lane (a dash on the rows of the envs they do not apply to); params only
+    where the rows' differ."""
     envs = {s["env"] for s in summary}
     optional = [(name, title) for name, title in (
         ("arrived", "arrived"), ("overtook", "overtook"), ("head_on", "head-on"))
         if any(applies({"head_on": "crashed_head_on"}.get(name, name), e) for e in envs)]
     with_params = len({s["params"] for s in summary}) > 1
     header = ["controller", "env", "density", *(["params"] if with_params else []), "episodes",
-              "collisions [95 % CI]", "at fault", "mean speed m/s [95 % CI]",
+              "score [95 % CI]", "collisions [95 % CI]", "at fault", "mean speed m/s [95 % CI]",
               "median min TTC s", "comfortable", *(title for _, title in optional)]
     rows = []
     for s in summary:
         cells = [s["controller"], s["env"], f"{s['density']:g}",
                  *([s["params"]] if with_params else []), str(s["episodes"]),
+                 score_cell(s),
                  _pct(s["collision_rate"], s["collision_ci_low"], s["collision_ci_high"]),
                  f"{100 * s['at_fault_rate']:.0f} %",
                  f"{s['mean_speed_mps']:.2f} [{s['mean_speed_ci_low']:.2f}, "
@@ -120,8 +122,16 @@ def short_markdown(summary: list[dict]) -> str:
     return markdown_table(header, rows)
 
 
-PAIRED_METRICS = ("crashed", "crashed_at_fault", "mean_speed_mps", "arrived", "comfortable",
-                  "min_ttc_s")
+def score_cell(s: dict, key: str = "score") -> str:
+    """A summary row's mean score with its 95 % interval; "not stored" for episodes recorded
+    before the score existed."""
+    if s[key] != s[key]:  # NaN
+        return "not stored"
+    return f"{s[key]:.3f} [{s[key + '_ci_low']:.3f}, {s[key + '_ci_high']:.3f}]"
+
+
+PAIRED_METRICS = ("score", "crashed", "crashed_at_fault", "mean_speed_mps", "arrived",
+                  "comfortable", "min_ttc_s")
 """The paired table's metrics unless `metrics=` names others."""
 
 

@@ -54,6 +54,16 @@ def test_grid_expands_product_and_validates(tmp_path):
         load_experiment(str(tmp_path / "missing.toml"), {})
 
 
+def test_an_experiment_files_params_file_sits_under_its_set_and_the_command_line(tmp_path):
+    (tmp_path / "mine.toml").write_text("[field]\nkv = 0.3\nb_m = 2.0\n")
+    (tmp_path / "exp.toml").write_text('params = "mine.toml"\nseeds = "0:1"\n'
+                                       '[set]\n"field.b_m" = 2.5\n')
+    exp, _ = load_experiment(str(tmp_path / "exp.toml"), {})
+    assert exp.fixed == {"field.kv": "0.3", "field.b_m": "2.5"}  # as parse_values gives them
+    exp, _ = load_experiment(str(tmp_path / "exp.toml"), {"set": {"field.kv": "0.1"}})
+    assert exp.fixed == {"field.kv": "0.1", "field.b_m": "2.5"}
+
+
 def _fake_metrics(seed: int) -> EpisodeMetrics:
     return EpisodeMetrics(crashed=seed % 3 == 0, offroad=False, sim_time_s=10.0,
                           distance_m=200.0 + seed, mean_speed_mps=20.0 + seed % 5,
@@ -66,7 +76,10 @@ def _fake_metrics(seed: int) -> EpisodeMetrics:
                           max_abs_lon_jerk_mps3=2.0, max_abs_jerk_mps3=3.0,
                           comfortable=seed % 2 == 0, arrived=seed % 3 != 0,
                           route_progress_m=200.0 + seed, crashed_head_on=False,
-                          cars_passed=seed % 4, overtook=seed % 4 > 0)
+                          cars_passed=seed % 4, overtook=seed % 4 > 0, mean_overspeed_mps=0.0,
+                          against_flow_m=0.0, limit_progress_m=300.0, pace_progress_m=250.0,
+                          progress_ratio=(200.0 + seed) / 300.0, score=0.5 + 0.01 * seed,
+                          score_pace=0.6 + 0.01 * seed)
 
 
 def test_resume_skips_done_and_retries_failed(tmp_path, monkeypatch):

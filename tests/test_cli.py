@@ -82,6 +82,16 @@ BAD_INPUTS = [
      "unknown [robot] key(s) speed"),
     (["paper", "--experiment", "{tmp}/shape.toml", "--out", "{tmp}/p"], "unknown shape 'oval'"),
     (["paper", "--experiment", "{tmp}/nofigure.toml", "--out", "{tmp}/p"], "no [[figure]]"),
+    (["episode", "--params", "{tmp}/missing.toml"], "cannot read params file"),
+    (["episode", "--params", "{tmp}/bad.toml"], "malformed params file"),
+    (["bench", "--params", "{tmp}/paramtypo.toml", "--seeds", "0:1", "--out", "{tmp}/o"],
+     "unknown parameter 'following.a_maxx_mps2'; did you mean following.a_max_mps2?"),
+    (["video", "--params", "{tmp}/paramlist.toml", "--out", "{tmp}/v"],
+     "following.a_max_mps2 must be one value"),
+    (["bench", "{tmp}/paramsnumber.toml", "--out", "{tmp}/o"], "params = 5 must be a params "
+     "file's path"),
+    (["episode", "--params", "{tmp}/paramvalue.toml"], "comfort.lane_brake_ramp='sometimes' is "
+     "not a boolean"),
 ]
 
 
@@ -100,6 +110,10 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, args, message):
     (tmp_path / "truedensity.toml").write_text('seeds = "0:1"\ndensities = [true]\n')
     (tmp_path / "setsweep.toml").write_text(
         'seeds = "0:1"\n[set]\n"field.kv" = 0.2\n[sweep]\n"field.kv" = [0.1, 0.3]\n')
+    (tmp_path / "paramsnumber.toml").write_text('params = 5\nseeds = "0:1"\n')
+    (tmp_path / "paramtypo.toml").write_text("[following]\na_maxx_mps2 = 2\n")
+    (tmp_path / "paramlist.toml").write_text("following.a_max_mps2 = [2, 3]\n")
+    (tmp_path / "paramvalue.toml").write_text('"comfort.lane_brake_ramp" = "sometimes"\n')
     (tmp_path / "afile").write_text("")
     (tmp_path / "foreign").mkdir()
     sqlite3.connect(tmp_path / "foreign" / "results.sqlite").execute("CREATE TABLE t (x)")
@@ -133,6 +147,26 @@ def test_the_console_script_reports_bad_input_in_one_line_too():
         "apf-highway: error: unknown controller 'nope'; valid: circular, centred-ellipse, "
         "focal-obstacle, focal-relative, idm-mobil, sb3-dqn, or pkg.module:attr for your own "
         "driver"]
+
+
+def test_a_params_file_sets_what_set_would_and_set_goes_on_top(tmp_path, capsys):
+    from apf_highway.cli import main
+
+    file = tmp_path / "mine.toml"
+    file.write_text('"comfort.lane_brake_ramp" = true\n[field]\nkv = 0.3\n\n'
+                    '[following]\na_max_mps2 = 2.0\n')
+    argv = ["episode", "--env", "highway-fast-v0", "--seed", "3", "--json",
+            "--env-set", "duration=2"]
+    assert main([*argv, "--params", str(file), "--set", "field.kv=0.5"]) == 0
+    with_file = json.loads(capsys.readouterr().out)
+    assert with_file["params"] == {"field.kv": "0.5", "following.a_max_mps2": 2.0,
+                                   "comfort.lane_brake_ramp": True}
+    assert main([*argv, "--set", "field.kv=0.5", "--set", "following.a_max_mps2=2",
+                 "--set", "comfort.lane_brake_ramp=true"]) == 0
+    with_set = json.loads(capsys.readouterr().out)
+    drop = {"params", "controller_us", "env_step_us"}
+    assert {k: v for k, v in with_file.items() if k not in drop} == {
+        k: v for k, v in with_set.items() if k not in drop}
 
 
 def test_episode_json_is_one_object():

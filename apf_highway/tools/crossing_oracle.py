@@ -1,0 +1,227 @@
+"""How early could any driver arrive on intersection-v0 and roundabout-v0? A bound per seed.
+
+The traffic is recorded without the ego: after the reset (which places the ego and plans its
+route, `route.plan`) the ego is taken off the road, and the env steps its other cars to the end
+of the episode, every simulation frame. So no car reacts to the ego: a car that would follow it,
+yield to it (the map's priorities, `RegulatedRoad`) or brake for it does not, and a car that
+intersection-v0 would not have spawned near the ego is spawned. That is where the bound is
+approximate; every other assumption is generous to the ego. Then a search over a grid of the
+ego's arc length along its route and its speed (`earliest_arrival`) finds the earliest frame at
+which an ego with these abilities arrives:
+
+- along the route's path only (the centre lines the controller follows), speeds from 0 to each
+  sample's speed limit and within `--lateral-accel` of the curvature (the controller's
+  `routes.lateral_accel_max_mps2`), accelerations from -b_max to +a_max (the controller's 5 and
+  3 m/s^2) in steps of 1 m/s^2, held over frames of 0.2 s;
+- its box (5 m x 2 m, as highway-env's cars) covered by three discs of 1.3 m radius along its
+  length, as every other car's; a cell is free in a frame when every disc pair stays `--gap`
+  metres apart at all of the frame's simulation frames;
+- arrived as the env counts it: intersection-v0, 25 m into the exit road (`has_arrived`);
+  roundabout-v0, on the route's last road (the planned exit).
+
+A seed the search cannot arrive in is one that no driver within those abilities completes in
+time without a car giving way to it. Prints each seed's earliest arrival [s] (or "none"), then
+the shares arrivable by each duration.
+
+    python -m apf_highway.tools.crossing_oracle [--env intersection-v0] [--seeds 1000:1100]
+        [--duration 13 --duration 25] [--gap 1.0] [--lateral-accel 4.0] [--csv FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from apf_highway import route
+from apf_highway.bench import parse_seeds
+from apf_highway.errors import UsageError
+from apf_highway.highway import make_env
+from apf_highway.params import Params
+from apf_highway.step import PATH_CURVATURE, PATH_HEADING, PATH_S, PATH_SPEED_LIMIT, PATH_X, PATH_Y
+
+FRAME_S = 0.2
+"""The search's frame [s]."""
+V_STEP_MPS = 0.2
+"""Its speed grid [m/s]: 1 m/s^2 over a frame."""
+S_STEP_M = V_STEP_MPS * FRAME_S
+"""Its arc-length grid [m]: one speed step held over a frame moves one cell."""
+FREE_STEP_M = 0.2
+"""The arc-length grid on which cells are tested against the cars [m] (each search cell takes
+its nearest)."""
+DISC_OFFSETS_M = (-5.0 / 3.0, 0.0, 5.0 / 3.0)
+DISC_RADIUS_M = 1.3
+"""Three discs along a 5 m x 2 m box cover it: radius sqrt(0.83^2 + 1^2) [m]."""
+ARRIVAL_AFTER_EXIT_M = {"intersection-v0": 25.0, "roundabout-v0": 0.0}
+"""Arrival: this far past the start of the route's last lane [m] (intersection-v0's
+`has_arrived` exit distance; roundabout-v0, on the exit road)."""
+
+
+@dataclass(frozen=True)
+class Traffic:
+    """One seed's recorded traffic and the ego's route."""
+
+    sim_dt_s: float
+    s0_m: float
+    """The ego's arc length along its route at the reset [m]."""
+    v0_mps: float
+    goal_s_m: float
+    path: np.ndarray
+    """The route's path table (`step.PATH_*` columns)."""
+    frames: list
+    """Every simulation frame's cars: an (n, 3) array of x [m], y [m], heading [rad]."""
+
+
+def record_traffic(env_id: str, seed: int, duration_s: float) -> Traffic:
+    """The other cars of `env_id` on `seed` for `duration_s`, stepped without the ego."""
+    env = make_env(env_id, env_config={"duration": duration_s}, stock_sim=True)
+    try:
+        env.reset(seed=seed)
+        core = env.unwrapped
+        planned = route.plan(core)
+        if planned is None:
+            raise UsageError(f"{env_id} has no route for its ego")
+        ego = core.vehicle
+        s0, _ = planned.coords(ego.position)
+        v0 = float(ego.speed)
+        core.road.vehicles.remove(ego)
+        sim_dt = 1.0 / core.config["simulation_frequency"]
+
+        def frame() -> np.ndarray:
+            return np.array([(v.position[0], v.position[1], v.heading)
+                             for v in core.road.vehicles], dtype=float).reshape(-1, 3)
+
+        frames = [frame()]
+        for _ in range(int(round(duration_s / sim_dt))):  # one simulation frame a step
+            env.step(np.zeros(2))  # the env's own spawning and clearing too
+            frames.append(frame())
+        goal = planned.exit_s_m + ARRIVAL_AFTER_EXIT_M[env_id]
+        return Traffic(sim_dt, float(s0), v0, float(goal), planned.table, frames)
+    finally:
+        env.close()
+
+
+def _discs(x, y, heading) -> np.ndarray:
+    """(..., 3, 2) disc centres of boxes at x, y [m] with `heading` [rad]."""
+    offsets = np.array(DISC_OFFSETS_M)
+    c, s = np.cos(heading)[..., None], np.sin(heading)[..., None]
+    return np.stack([x[..., None] + offsets * c, y[..., None] + offsets * s], axis=-1)
+
+
+def free_along(traffic: Traffic, s_grid: np.ndarray, frame_cars: list, gap_m: float
+               ) -> np.ndarray:
+    """Whether the ego's box at each arc length of `s_grid` keeps `gap_m` [m] between discs to
+    every car of every one of `frame_cars` (arrays of x, y, heading)."""
+    path = traffic.path
+    x = np.interp(s_grid, path[:, PATH_S], path[:, PATH_X])
+    y = np.interp(s_grid, path[:, PATH_S], path[:, PATH_Y])
+    h = np.interp(s_grid, path[:, PATH_S], np.unwrap(path[:, PATH_HEADING]))
+    ego = _discs(x, y, h)  # (ns, 3, 2)
+    reach = 2 * DISC_RADIUS_M + gap_m
+    free = np.ones(s_grid.size, dtype=bool)
+    for cars in frame_cars:
+        if not len(cars):
+            continue
+        near = np.hypot(cars[:, 0][None] - x[:, None], cars[:, 1][None] - y[:, None]) < (
+            5.0 + reach)  # (ns, nc): only pairs whose centres are close need the discs
+        rows, cols = np.nonzero(near)
+        if rows.size == 0:
+            continue
+        theirs = _discs(cars[cols, 0], cars[cols, 1], cars[cols, 2])  # (np, 3, 2)
+        d = np.linalg.norm(ego[rows][:, :, None, :] - theirs[:, None, :, :], axis=-1)
+        hit = (d < reach).any(axis=(1, 2))
+        free[rows[hit]] = False
+    return free
+
+
+def earliest_arrival(traffic: Traffic, duration_s: float, gap_m: float = 1.0,
+                     a_max_mps2: float = 3.0, b_max_mps2: float = 5.0,
+                     lateral_accel_mps2: float = 4.0) -> float | None:
+    """The earliest time [s] at which the ego reaches `traffic.goal_s_m` along its route within
+    `duration_s`, or None (module docstring)."""
+    path = traffic.path
+    s = np.arange(traffic.s0_m, traffic.goal_s_m + S_STEP_M, S_STEP_M)
+    speeds = np.arange(0.0, float(np.nanmax(np.where(np.isfinite(path[:, PATH_SPEED_LIMIT]),
+                                                     path[:, PATH_SPEED_LIMIT], 0.0)))
+                       + V_STEP_MPS / 2, V_STEP_MPS)
+    limit = np.interp(s, path[:, PATH_S], path[:, PATH_SPEED_LIMIT])
+    curv = np.interp(s, path[:, PATH_S], path[:, PATH_CURVATURE])
+    v_cap = np.minimum(limit, np.sqrt(lateral_accel_mps2 / np.maximum(curv, 1e-9)))
+    allowed = speeds[:, None] <= v_cap[None, :] + 1e-9  # (nv, ns)
+    coarse = np.arange(s[0], s[-1] + FREE_STEP_M, FREE_STEP_M)
+    nearest = np.minimum(np.rint((s - s[0]) / FREE_STEP_M).astype(int), coarse.size - 1)
+    per_frame = max(int(round(FRAME_S / traffic.sim_dt_s)), 1)
+    state = np.zeros((speeds.size, s.size), dtype=bool)
+    state[int(np.argmin(np.abs(speeds - traffic.v0_mps))), 0] = True
+    accels = range(-int(round(b_max_mps2)), int(round(a_max_mps2)) + 1)
+    for step in range(1, int(round(duration_s / FRAME_S)) + 1):
+        sub = traffic.frames[(step - 1) * per_frame + 1: step * per_frame + 1]
+        if not sub:
+            break
+        free = free_along(traffic, coarse, sub, gap_m)[nearest]
+        moved = np.zeros_like(state)
+        rows = np.flatnonzero(state.any(axis=1))
+        for dv in accels:
+            for i in rows:
+                j = i + dv
+                if not 0 <= j < speeds.size:
+                    continue
+                shift = int(round((speeds[i] + speeds[j]) / 2 * FRAME_S / S_STEP_M))
+                if shift:
+                    moved[j, shift:] |= state[i, :-shift]
+                else:
+                    moved[j] |= state[i]
+        state = moved & allowed & free[None, :]
+        if state[:, -1].any():
+            return step * FRAME_S
+        if not state.any():
+            return None
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="intersection-v0", choices=sorted(ARRIVAL_AFTER_EXIT_M))
+    parser.add_argument("--seeds", default="1000:1100")
+    parser.add_argument("--duration", type=float, action="append",
+                        help="episode lengths [s] to report (repeatable; default: the env's "
+                             "own and 25)")
+    parser.add_argument("--gap", type=float, default=1.0, help="disc gap to every car [m]")
+    parser.add_argument("--lateral-accel", type=float,
+                        default=Params().routes.lateral_accel_max_mps2)
+    parser.add_argument("--csv", help="also write seed, earliest arrival [s] to this file")
+    args = parser.parse_args(argv)
+    try:
+        seeds = parse_seeds(args.seeds)
+        own = {"intersection-v0": 13.0, "roundabout-v0": 11.0}[args.env]
+        durations = sorted(set(args.duration or [own, 25.0]))
+        if args.gap < 0 or min(durations) <= 0:
+            raise UsageError("--gap must be >= 0 and --duration > 0")
+        following = Params().following
+        times = {}
+        for seed in seeds:
+            traffic = record_traffic(args.env, seed, max(durations))
+            times[seed] = earliest_arrival(traffic, max(durations), args.gap,
+                                           following.a_max_mps2, following.b_max_mps2,
+                                           args.lateral_accel)
+            shown = "none" if times[seed] is None else f"{times[seed]:.1f}"
+            print(f"seed {seed}: {shown}", flush=True)
+    except UsageError as exc:
+        print(f"crossing_oracle: error: {exc}", file=sys.stderr)
+        return 2
+    for duration in durations:
+        k = sum(1 for t in times.values() if t is not None and t <= duration + 1e-9)
+        print(f"{args.env}, gap {args.gap:g} m: arrivable by {duration:g} s in {k} of "
+              f"{len(times)} seeds")
+    if args.csv:
+        with open(args.csv, "w") as fh:
+            fh.write("seed,earliest_arrival_s\n")
+            fh.writelines(f"{seed},{'' if t is None else f'{t:.1f}'}\n"
+                          for seed, t in times.items())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
