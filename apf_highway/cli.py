@@ -339,8 +339,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "(tables, figures, links to clips) from the stored results "
                                      "of each folder (a bench --out or a folder with its "
                                      "episodes.csv); or, with --publish, rewrite the marked "
-                                     "tables of Markdown files (default: README.md and "
-                                     "docs/*.md) from the folders they name.")
+                                     "tables of Markdown files (default: README.md, "
+                                     "docs/*.md and docs/*/README.md) from the folders "
+                                     "they name.")
     re_.add_argument("folders", nargs="*", help="result folders (with --publish: Markdown files)")
     re_.add_argument("--out", help="report folder")
     re_.add_argument("--videos", default="videos", help="clips to link (default: videos)")

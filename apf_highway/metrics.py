@@ -247,7 +247,7 @@ class MetricsRecorder:
         by_limit = scoring.score(**terms, reference_m=limit_progress)
         return EpisodeMetrics(
             crashed=self.crashed, offroad=self.offroad,
-            sim_time_s=len(self.speeds) * self.dt,
+            sim_time_s=duration,
             distance_m=float(speeds.sum() * self.dt),
             mean_speed_mps=float(speeds.mean()),
             min_ttc_s=float(min(self.min_ttc, TTC_CAP_S)),

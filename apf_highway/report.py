@@ -19,8 +19,8 @@ against `baseline=NAME`, default centred-ellipse) or `include` (FOLDER is a Mark
 another command wrote, e.g. `apf-highway paper`'s paper_metrics.md, copied as it is); keys
 filter the rows: `env=`, `density=`,
 `controller=` (comma lists) and `params=` (`{}`: the defaults); `metrics=` (comma list) the
-paired table's metrics. FOLDER is relative to the repository root (the file's folder's parent
-for files in docs/).
+paired table's metrics. FOLDER is relative to the repository root (docs/'s parent for files in
+docs/ and its folders).
 """
 
 from __future__ import annotations
@@ -202,9 +202,13 @@ def parse_spec(spec: str) -> tuple[str, list[str], dict[str, str]]:
 
 
 def _root_of(path: Path) -> Path:
-    """The folder a file's markers name folders from: the repository root (docs/'s parent)."""
+    """The folder a file's markers name folders from: the repository root (the parent of docs/,
+    for a file in docs/ or in one of its folders)."""
     folder = path.resolve().parent
-    return folder.parent if folder.name == "docs" else folder
+    for candidate in (folder, folder.parent):
+        if candidate.name == "docs":
+            return candidate.parent
+    return folder
 
 
 def regenerate(path: Path) -> tuple[str, list[str]]:
@@ -372,7 +376,8 @@ def markdown_html(text: str) -> str:
 
 
 def published_files(root: Path) -> list[Path]:
-    """The Markdown files whose tables are published from stores: README.md and docs/*.md."""
-    return [p for p in [root / "README.md", *sorted((root / "docs").glob("*.md"))]
-            if p.is_file()]
+    """The Markdown files whose tables are published from stores: README.md, docs/*.md and the
+    README.md of each results folder of docs/."""
+    return [p for p in [root / "README.md", *sorted((root / "docs").glob("*.md")),
+                        *sorted((root / "docs").glob("*/README.md"))] if p.is_file()]
 

@@ -270,9 +270,9 @@ def test_compare_reads_the_stored_benchmark_and_pairs_by_seed(tmp_path, capsys):
     assert main(["compare", str(stored), "--baseline", "idm-mobil", "--out", str(tmp_path)]) == 0
     table = capsys.readouterr().out
     assert "| focal-relative | idm-mobil | highway-v0 | 1 | {} | mean_speed_mps | 100 |" in table
-    # 4 shapes x 3 densities x 14 metrics: compare.CONTINUOUS + EVENTS, all in the stored CSV,
+    # 4 shapes x 2 densities x 16 metrics: compare.CONTINUOUS + EVENTS, all in the stored CSV,
     # less the three that do not apply to highway-v0 (arrived, crashed_head_on, overtook)
-    assert (tmp_path / "compare.csv").read_text().count("\n") == 1 + 4 * 3 * 14
+    assert (tmp_path / "compare.csv").read_text().count("\n") == 1 + 4 * 2 * 16
     assert ",arrived," not in (tmp_path / "compare.csv").read_text()
     assert main(["compare", str(stored), "--baseline", "circular"]) == 0
     assert main(["compare", str(tmp_path), "--baseline", "circular"]) == 2  # no results.sqlite

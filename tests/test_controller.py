@@ -1,6 +1,5 @@
 """Highway controller: observation handling (fast) and closed-loop behaviour (marked episode)."""
 
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +13,7 @@ from apf_highway.controller import APFController
 from apf_highway.episode import EpisodeSpec, drive, run_episode
 from apf_highway.fields import SHAPES
 from apf_highway.highway import make_env, staged_scene
-from apf_highway.params import Params
+from apf_highway.params import Params, load_params_file
 from apf_highway.scene import ObservationError, read_observation
 
 EGO_S = 100.0
@@ -76,9 +75,9 @@ def _staged(shape, cars, cut_in=None, duration=15.0, ego_lane=1, ego_speed=25.0,
 
 
 def _comfort_settings() -> Params:
-    """The settings of experiments/comfort.toml."""
-    path = Path(__file__).parents[1] / "experiments" / "comfort.toml"
-    return Params().with_overrides(tomllib.loads(path.read_text())["set"])
+    """The comfort settings (experiments/params/comfort.toml, which comfort.toml runs)."""
+    path = Path(__file__).parents[1] / "experiments" / "params" / "comfort.toml"
+    return Params().with_overrides(load_params_file(path))
 
 
 @pytest.mark.episode

@@ -44,3 +44,18 @@ def test_a_larger_gap_never_arrives_earlier():
     passing = _traffic(lambda t: [(30.0, 8.0 - 2.0 * t, -np.pi / 2)])  # crosses at 4 s
     times = [earliest_arrival(passing, 20.0, gap_m=g) for g in (0.0, 1.0, 3.0)]
     assert all(t is not None for t in times) and times == sorted(times)
+
+
+def test_a_bench_is_set_beside_the_arrivable_seeds_of_each_episode_length():
+    from apf_highway.tools.crossing_oracle import against
+
+    times = {1: 9.0, 2: 20.0, 3: None}
+    rows = [{"controller": "x", "seed": s, "params": p, "arrived": a}
+            for s, p, a in ((1, "{}", "1"), (2, "{}", "0"), (3, "{}", "0"),
+                            (1, '{"env.duration":25}', "1"), (2, '{"env.duration":25}', "0"),
+                            (3, '{"env.duration":25}', "1"))]
+    assert against(rows, times, 13.0) == [
+        "x, 13 s: arrived in 1 of the 1 seeds arrivable (100 %), and in 0 the bound calls "
+        "unarrivable",
+        "x, 25 s: arrived in 1 of the 2 seeds arrivable (50 %), and in 1 the bound calls "
+        "unarrivable"]

@@ -16,20 +16,28 @@ which an ego with these abilities arrives:
 - its box (5 m x 2 m, as highway-env's cars) covered by three discs of 1.3 m radius along its
   length, as every other car's; a cell is free in a frame when every disc pair stays `--gap`
   metres apart at all of the frame's simulation frames;
-- arrived as the env counts it: intersection-v0, 25 m into the exit road (`has_arrived`);
-  roundabout-v0, on the route's last road (the planned exit).
+- arrived as the episodes count it (`metrics.MetricsRecorder`), at the first path sample where
+  highway-env's nearest lane says so: intersection-v0, 25 m into the exit road
+  (`has_arrived`); roundabout-v0, on the route's last road (the planned exit).
 
 A seed the search cannot arrive in is one that no driver within those abilities completes in
 time without a car giving way to it. Prints each seed's earliest arrival [s] (or "none"), then
 the shares arrivable by each duration.
 
+With `--against EPISODES.csv` (a bench's rows, e.g. docs/crossing_long/episodes.csv) it also
+prints, for each controller and episode length there, how many of the seeds arrivable by then
+the controller arrived in, and how many it arrived in that the search calls unarrivable (a check
+of the bound: none, but for a car that gave way to the ego).
+
     python -m apf_highway.tools.crossing_oracle [--env intersection-v0] [--seeds 1000:1100]
         [--duration 13 --duration 25] [--gap 1.0] [--lateral-accel 4.0] [--csv FILE]
+        [--against EPISODES.csv ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from dataclasses import dataclass
 
@@ -37,8 +45,9 @@ import numpy as np
 
 from apf_highway import route
 from apf_highway.bench import parse_seeds
+from apf_highway.compare import load_rows
 from apf_highway.errors import UsageError
-from apf_highway.highway import make_env
+from apf_highway.highway import default_config, make_env
 from apf_highway.params import Params
 from apf_highway.step import PATH_CURVATURE, PATH_HEADING, PATH_S, PATH_SPEED_LIMIT, PATH_X, PATH_Y
 
@@ -54,9 +63,7 @@ its nearest)."""
 DISC_OFFSETS_M = (-5.0 / 3.0, 0.0, 5.0 / 3.0)
 DISC_RADIUS_M = 1.3
 """Three discs along a 5 m x 2 m box cover it: radius sqrt(0.83^2 + 1^2) [m]."""
-ARRIVAL_AFTER_EXIT_M = {"intersection-v0": 25.0, "roundabout-v0": 0.0}
-"""Arrival: this far past the start of the route's last lane [m] (intersection-v0's
-`has_arrived` exit distance; roundabout-v0, on the exit road)."""
+ARRIVAL_ENVS = ("intersection-v0", "roundabout-v0")
 
 
 @dataclass(frozen=True)
@@ -76,7 +83,7 @@ class Traffic:
 
 def record_traffic(env_id: str, seed: int, duration_s: float) -> Traffic:
     """The other cars of `env_id` on `seed` for `duration_s`, stepped without the ego."""
-    env = make_env(env_id, env_config={"duration": duration_s}, stock_sim=True)
+    env = make_env(env_id, env_config={"duration": duration_s})
     try:
         env.reset(seed=seed)
         core = env.unwrapped
@@ -97,10 +104,31 @@ def record_traffic(env_id: str, seed: int, duration_s: float) -> Traffic:
         for _ in range(int(round(duration_s / sim_dt))):  # one simulation frame a step
             env.step(np.zeros(2))  # the env's own spawning and clearing too
             frames.append(frame())
-        goal = planned.exit_s_m + ARRIVAL_AFTER_EXIT_M[env_id]
-        return Traffic(sim_dt, float(s0), v0, float(goal), planned.table, frames)
+        goal = arrival_s(core, planned, s0)
+        return Traffic(sim_dt, float(s0), v0, goal, planned.table, frames)
     finally:
         env.close()
+
+
+def arrival_s(core, planned, s0_m: float) -> float:
+    """The arc length [m] of the first path sample past `s0_m` at which an ego on the path
+    counts as arrived, with the lane highway-env's nearest-lane rule gives it there: the env's
+    own `has_arrived` (intersection-v0), else on the route's last road."""
+    network = core.road.network
+    last_road = tuple(planned.lanes[-1][:2])
+    for row in planned.table:
+        if row[PATH_S] < s0_m:
+            continue
+        position = np.array([row[PATH_X], row[PATH_Y]])
+        index = network.get_closest_lane_index(position, row[PATH_HEADING])
+        if hasattr(core, "has_arrived"):
+            lane = network.get_lane(index)
+            if "il" in index[0] and "o" in index[1] and lane.local_coordinates(position)[
+                    0] >= 25.0:  # intersection-v0's has_arrived, exit distance 25 m
+                return float(row[PATH_S])
+        elif tuple(index[:2]) == last_road:
+            return float(row[PATH_S])
+    return float(planned.end_s_m)
 
 
 def _discs(x, y, heading) -> np.ndarray:
@@ -181,9 +209,29 @@ def earliest_arrival(traffic: Traffic, duration_s: float, gap_m: float = 1.0,
     return None
 
 
+def against(rows: list[dict], times: dict, own_s: float) -> list[str]:
+    """Lines setting each controller's arrivals (bench rows, one episode length a group: their
+    `env.duration`, else the env's own `own_s`) beside the seeds `times` calls arrivable."""
+    groups: dict[tuple, dict[int, bool]] = {}
+    for r in rows:
+        duration = float(json.loads(r["params"] or "{}").get("env.duration", own_s))
+        if int(r["seed"]) in times:
+            groups.setdefault((r["controller"], duration), {})[int(r["seed"])] = bool(
+                int(float(r["arrived"])))
+    lines = []
+    for (controller, duration), arrived in sorted(groups.items()):
+        can = {s for s in arrived if times[s] is not None and times[s] <= duration + 1e-9}
+        got = sum(arrived[s] for s in can)
+        beyond = sum(arrived[s] for s in set(arrived) - can)
+        lines.append(f"{controller}, {duration:g} s: arrived in {got} of the {len(can)} seeds "
+                     f"arrivable ({100 * got / max(len(can), 1):.0f} %), and in {beyond} the "
+                     "bound calls unarrivable")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", default="intersection-v0", choices=sorted(ARRIVAL_AFTER_EXIT_M))
+    parser.add_argument("--env", default="intersection-v0", choices=ARRIVAL_ENVS)
     parser.add_argument("--seeds", default="1000:1100")
     parser.add_argument("--duration", type=float, action="append",
                         help="episode lengths [s] to report (repeatable; default: the env's "
@@ -192,11 +240,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lateral-accel", type=float,
                         default=Params().routes.lateral_accel_max_mps2)
     parser.add_argument("--csv", help="also write seed, earliest arrival [s] to this file")
+    parser.add_argument("--against", action="append", default=[], metavar="EPISODES",
+                        help="a bench's episodes.csv or folder to set beside the bound")
     args = parser.parse_args(argv)
     try:
         seeds = parse_seeds(args.seeds)
-        own = {"intersection-v0": 13.0, "roundabout-v0": 11.0}[args.env]
+        own = float(default_config(args.env)["duration"])
         durations = sorted(set(args.duration or [own, 25.0]))
+        rows = [r for path in args.against for r in load_rows(path) if r["env"] == args.env]
         if args.gap < 0 or min(durations) <= 0:
             raise UsageError("--gap must be >= 0 and --duration > 0")
         following = Params().following
@@ -215,6 +266,8 @@ def main(argv: list[str] | None = None) -> int:
         k = sum(1 for t in times.values() if t is not None and t <= duration + 1e-9)
         print(f"{args.env}, gap {args.gap:g} m: arrivable by {duration:g} s in {k} of "
               f"{len(times)} seeds")
+    for line in against(rows, times, own):
+        print(line)
     if args.csv:
         with open(args.csv, "w") as fh:
             fh.write("seed,earliest_arrival_s\n")
