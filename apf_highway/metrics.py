@@ -37,8 +37,6 @@ def applies(metric: str, env: str) -> bool:
 
 TTC_CAP_S = 99.0
 GAP_SEARCH_RADIUS_M = 60.0
-MAX_OVERSPEED_MPS = 2.23
-"""nuPlan's speed-limit compliance: over-speed beyond this counts as a violation [m/s]."""
 
 
 @dataclass(frozen=True)
@@ -259,9 +257,9 @@ class MetricsRecorder:
             steps=len(self.speeds),
             crashed_at_fault=self.crashed_at_fault,
             min_ttc_projected_s=ttc,
-            ttc_ok=ttc >= safety.TTC_OK_S,
+            ttc_ok=terms["ttc_ok"],
             max_overspeed_mps=self.max_overspeed,
-            speed_limit_ok=self.max_overspeed <= MAX_OVERSPEED_MPS,
+            speed_limit_ok=self.max_overspeed <= scoring.MAX_OVERSPEED_MPS,
             **comfy.to_dict(),
             arrived=self.arrived,
             route_progress_m=progress,
