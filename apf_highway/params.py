@@ -313,6 +313,17 @@ class RouteParams(_Validated):
                             "will have passed it, clear of it, by the time the ego (going on as "
                             "its speed loop drives it) gets there, up to this far ahead in time "
                             "(step.clear_by_then); 0 = judged where the car is now [s]")
+    # route: a car whose lane prediction (prediction.LaneMap) keeps its field off the ego
+    # whether the ego goes on or stops (step.gap_clear) is left out of the conflicts: the
+    # cars follow their lanes, not the straight lines `conflicts` draws
+    gap_accept: bool = False
+    gap_horizon_s: float = _p(6.0, 0.0, 20.0, doc="route: lane predictions run this far ahead "
+                                                  "in time [s]")
+    gap_time_step_s: float = _p(0.2, 0.01, 5.0, strict=True,
+                                doc="route: lane predictions are judged this often [s]")
+    gap_band_accel_mps2: float = _p(
+        1.5, 0.0, 10.0, doc="route: a car is predicted anywhere from braking to accelerating "
+                            "at this from its speed now (prediction.LaneMap.predict) [m/s^2]")
     lateral_accel_max_mps2: float = _p(4.0, 0.0, 20.0, strict=True,
                                        doc="route: a curve's speed keeps v^2 x curvature under "
                                            "this [m/s^2]")
