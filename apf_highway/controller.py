@@ -35,7 +35,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from apf_highway import fields, prediction, route, step
+from apf_highway import fields, route, step
 from apf_highway.errors import UsageError
 from apf_highway.params import FieldParams, Params
 from apf_highway.scene import (
@@ -135,7 +135,6 @@ class APFController:
                 f"{HOW_TO_CONFIGURE}")
         self.tracker = LaneTracker(core.road.network, route.goal_lane(core))
         self.route = route.plan(core)
-        self.lane_map = prediction.LaneMap(core.road.network) if self.route is not None else None
         self.longitudinal, self.lateral = action.longitudinal, action.lateral
         self.accel_range = action.acceleration_range
         self.steer_range = action.steering_range
@@ -187,8 +186,6 @@ class APFController:
 
     def _route_act(self, obs: np.ndarray, readable: bool) -> tuple[float, float]:
         result = None
-        if readable and self.params.routes.gap_accept:
-            obs = self._lane_cleared(obs)
         if readable:
             result = step.StepResult._make(step.route_step(obs, self.route.table, self.config,
                                                            self.state, *self._records))
@@ -196,21 +193,6 @@ class APFController:
             build_scene(obs, self.tracker)  # raises the error naming what is wrong
         self._last = (result, obs, None)
         return result.accel_mps2, result.steering_rad
-
-    def _lane_cleared(self, obs: np.ndarray) -> np.ndarray:
-        """`obs` without the cars that their lane predictions keep clear of the ego
-        (`step.gap_clear`)."""
-        routes = self.params.routes
-        times = np.arange(0.0, routes.gap_horizon_s + 1e-9, routes.gap_time_step_s)
-        pred = self.lane_map.predict(obs, times, routes.gap_band_accel_mps2)
-        fp, rp, cp = (r[0] for r in self._records)
-        clear = step.gap_clear(obs, pred, self.route.table, int(self.state[0]["path_index"]),
-                               times, self.dt, int(self.config[0]["shape"]), fp, rp, cp)
-        if not clear.any():
-            return obs
-        obs = obs.copy()
-        obs[clear, 0] = 0.0
-        return obs
 
     def _lane_act(self, obs: np.ndarray, readable: bool) -> tuple[float, float]:
         road = self.tracker.road_now

@@ -313,17 +313,6 @@ class RouteParams(_Validated):
                             "will have passed it, clear of it, by the time the ego (going on as "
                             "its speed loop drives it) gets there, up to this far ahead in time "
                             "(step.clear_by_then); 0 = judged where the car is now [s]")
-    # route: a car whose lane prediction (prediction.LaneMap) keeps its field off the ego
-    # whether the ego goes on or stops (step.gap_clear) is left out of the conflicts: the
-    # cars follow their lanes, not the straight lines `conflicts` draws
-    gap_accept: bool = False
-    gap_horizon_s: float = _p(6.0, 0.0, 20.0, doc="route: lane predictions run this far ahead "
-                                                  "in time [s]")
-    gap_time_step_s: float = _p(0.2, 0.01, 5.0, strict=True,
-                                doc="route: lane predictions are judged this often [s]")
-    gap_band_accel_mps2: float = _p(
-        1.5, 0.0, 10.0, doc="route: a car is predicted anywhere from braking to accelerating "
-                            "at this from its speed now (prediction.LaneMap.predict) [m/s^2]")
     lateral_accel_max_mps2: float = _p(4.0, 0.0, 20.0, strict=True,
                                        doc="route: a curve's speed keeps v^2 x curvature under "
                                            "this [m/s^2]")
@@ -461,17 +450,19 @@ def all_keys() -> list[str]:
     return [f"{s}.{name}" for s, types in _field_types().items() for name in types]
 
 
-REMOVED_VARIANT = "revision 50dd13d holds it; docs/tuning.md keeps its record"
 REMOVED_KEYS = {
     **dict.fromkeys(("controller.gap_seek", "controller.seek_timeout_s",
-                     "controller.seek_patience_s"), "gap seeking"),
+                     "controller.seek_patience_s"), ("gap seeking", "50dd13d")),
     **dict.fromkeys(("controller.goal_plan_horizon_s", "controller.goal_plan_drop_mps"),
-                    "the exit gap plan"),
+                    ("the exit gap plan", "50dd13d")),
     **dict.fromkeys(("controller.goal_search_horizon_s", "controller.goal_search_change_s",
                      "controller.goal_search_front_s", "controller.goal_search_margin_m"),
-                    "the goal search"),
+                    ("the goal search", "50dd13d")),
+    **dict.fromkeys(("routes.gap_accept", "routes.gap_horizon_s", "routes.gap_time_step_s",
+                     "routes.gap_band_accel_mps2"), ("lane predictions", "d2cf720")),
 }
-"""Keys of variants that were off by default and measured no gain, removed: key -> variant."""
+"""Keys of variants that were off by default and measured no gain, removed: key -> (variant,
+the revision that holds it; docs/tuning.md keeps its record)."""
 
 
 def split_key(dotted: str) -> tuple[str, str]:
@@ -484,8 +475,10 @@ def split_key(dotted: str) -> tuple[str, str]:
         raise UsageError(f"parameter {dotted!r} is now '{_SECTION_OF[key]}.{key}' (the "
                          "controller's parameters are in sections by concern)")
     if dotted in REMOVED_KEYS:
-        raise UsageError(f"parameter {dotted!r} is gone with {REMOVED_KEYS[dotted]}, an off-by-"
-                         f"default variant that measured no gain ({REMOVED_VARIANT})")
+        variant, revision = REMOVED_KEYS[dotted]
+        raise UsageError(f"parameter {dotted!r} is gone with {variant}, an off-by-default "
+                         f"variant that measured no gain (revision {revision} holds it; "
+                         "docs/tuning.md keeps its record)")
     keys = all_keys()
     if dotted not in keys:
         close = difflib.get_close_matches(dotted, keys, n=1, cutoff=0.6)

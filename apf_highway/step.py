@@ -118,11 +118,6 @@ PATH_COLUMNS = 11
 PATH_SEARCH_BACK, PATH_SEARCH_AHEAD = 10, 40
 """The ego's nearest path sample is searched this many samples behind and ahead of the last."""
 
-# Columns of a lane prediction (`prediction.LaneMap.predict`, read by `gap_clear`): where a car
-# may be at a time on one of its branches: position [m], heading [rad], speed [m/s].
-PRED_X, PRED_Y, PRED_HEADING, PRED_SPEED = range(4)
-PRED_COLUMNS = 4
-
 CONFIG_DTYPE = np.dtype([("shape", np.int64), ("dt_s", np.float64),
                          ("vehicle_length_m", np.float64)])
 """An episode's constants: shape code, policy period [s], ego length [m]."""
@@ -1751,70 +1746,3 @@ def route_step(obs, path, config, state, field, road, controller):
     st.conflict_m = nearest
     st.t_s += cf.dt_s
     return entry_result(StepResult(0, accel, steer, 0))
-
-
-# --- routes, 6: gap acceptance against the cars' lane predictions ---------------------------------
-@_jit
-def ego_plan(path, j_e, s_e, v_s, v_top, times, dt, go, rp, cp):
-    """Where the ego will be at each of `times` [s] on its path: going on as its speed loop
-    drives it to v_top (min(a_max, k_speed (v_top - v)), stepped at dt [s]) when `go`, else
-    braking at b_max to a stop. An array (times, 4): position [m], heading [rad], speed along
-    the path [m/s]."""
-    out = np.empty((times.shape[0], 4))
-    t, x, v, j = 0.0, 0.0, max(v_s, 0.0), j_e
-    for k in range(times.shape[0]):
-        while t < times[k] - 1e-9:
-            if go:
-                v_next = max(v + min(cp.a_max_mps2, rp.k_speed * (v_top - v)) * dt, 0.0)
-            else:
-                v_next = max(v - cp.b_max_mps2 * dt, 0.0)
-            x += 0.5 * (v + v_next) * dt
-            v, t = v_next, t + dt
-        while j + 1 < path.shape[0] and path[j + 1, PATH_S] <= s_e + x:
-            j += 1
-        ahead = s_e + x - path[j, PATH_S]
-        out[k, 0] = path[j, PATH_X] + ahead * path[j, PATH_COS]
-        out[k, 1] = path[j, PATH_Y] + ahead * path[j, PATH_SIN]
-        out[k, 2], out[k, 3] = path[j, PATH_HEADING], v
-    return out
-
-
-@_jit
-def plan_clear(pred, i, plan, shape, fp):
-    """Whether car i's field (`covers`), wherever its prediction `pred` (`LaneMap.predict`)
-    puts it at each time, on every branch and band point, stays off the ego at its place and
-    speed of `plan` (`ego_plan`) then. A car without a prediction is not clear."""
-    predicted = False
-    for b in range(pred.shape[1]):
-        for k in range(pred.shape[2]):
-            ex, ey, eh, ev = plan[k, 0], plan[k, 1], plan[k, 2], plan[k, 3]
-            c, s = math.cos(eh), math.sin(eh)
-            for m in range(pred.shape[3]):
-                px = pred[i, b, k, m, PRED_X]
-                if math.isnan(px):
-                    continue
-                predicted = True
-                ph, pv = pred[i, b, k, m, PRED_HEADING], pred[i, b, k, m, PRED_SPEED]
-                rs, rd, vs, vd = in_frame(px, pred[i, b, k, m, PRED_Y], pv * math.cos(ph),
-                                          pv * math.sin(ph), ex, ey, c, s)
-                geo = one_geometry(shape, vs, vd, ev, 0.0, fp)
-                if covers(rs, rd, ph - eh, geo, min_buffer_s(ev, fp), fp):
-                    return False
-    return predicted
-
-
-@_jit
-def gap_clear(obs, pred, path, hint, times, dt, shape, fp, rp, cp):
-    """For each row of `obs`, whether the car is clear of the ego on its lane prediction
-    `pred` (`plan_clear`) both if the ego goes on along its path (`ego_plan` to the route's
-    desired speed) and if it stops: such a car may be left out of `conflicts`. False for
-    row 0 (the ego) and every car without a prediction."""
-    j_e, s_e, _, _, v_s, _, j_end, _ = route_frame(obs, path, hint, fp, cp)
-    v_top = route_speed(path, j_e, j_end, s_e, cp.v_des_mps, cp)
-    go = ego_plan(path, j_e, s_e, v_s, v_top, times, dt, True, rp, cp)
-    stop = ego_plan(path, j_e, s_e, v_s, v_top, times, dt, False, rp, cp)
-    out = np.zeros(obs.shape[0], dtype=np.bool_)
-    for i in range(1, obs.shape[0]):
-        if is_present(obs, i):
-            out[i] = plan_clear(pred, i, go, shape, fp) and plan_clear(pred, i, stop, shape, fp)
-    return out

@@ -66,6 +66,7 @@ def test_parse_assignment():
     ("controller.pass_speed_mps", "is now 'routes.pass_speed_mps'"),
     ("controller.gap_seek", "gone with gap seeking, .*revision 50dd13d"),
     ("controller.goal_search_horizon_s", "gone with the goal search"),
+    ("routes.gap_accept", "gone with lane predictions, .*revision d2cf720"),
 ])
 def test_an_old_key_names_its_new_one_or_the_revision_of_its_variant(old, message):
     with pytest.raises(UsageError, match=message):
