@@ -273,13 +273,12 @@ def spec_from_row(row: dict) -> EpisodeSpec:
 
 def _check_names(exp: Experiment) -> None:
     from apf_highway.driver import check_name
-    from apf_highway.highway import ENVS
+    from apf_highway.envs import check_env
 
     for c in exp.controllers:
         check_name(c, exp.envs)
     for e in exp.envs:
-        if e not in ENVS:
-            raise UsageError(f"unknown env {e!r}; valid: {', '.join(ENVS)}")
+        check_env(e)
 
 
 def _run_one(item: tuple[tuple, EpisodeSpec]) -> tuple[tuple, object, str | UsageError | None]:

@@ -139,11 +139,11 @@ def _plain(values: dict) -> dict:
 def _check_episode_names(spec) -> None:
     from apf_highway.bench import MAX_SEED
     from apf_highway.driver import check_name
-    from apf_highway.highway import ENVS, check_env_config
+    from apf_highway.envs import check_env
+    from apf_highway.highway import check_env_config
 
     check_name(spec.controller, (spec.env,))
-    if spec.env not in ENVS:
-        raise UsageError(f"unknown env {spec.env!r}; valid: {', '.join(ENVS)}")
+    check_env(spec.env)
     if not 0 <= spec.seed <= MAX_SEED:
         raise UsageError(f"--seed {spec.seed} must be >= 0 and <= {MAX_SEED} (2**63 - 1)")
     check_env_config(spec.env, spec.env_config)

@@ -19,12 +19,10 @@ import highway_env  # noqa: F401  (registers the envs)
 import numpy as np
 from highway_env.vehicle.behavior import IDMVehicle
 
-from apf_highway import route
+from apf_highway import envs, route
 from apf_highway.errors import UsageError
 from apf_highway.scene import FEATURES
 
-ENVS = ("highway-v0", "highway-fast-v0", "merge-v0", "roundabout-v0", "racetrack-v0",
-        "intersection-v0", "exit-v0", "two-way-v0")
 ROAD_END_MARGIN_M = 10.0
 """two-way-v0's episode ends when the ego is this close to its road's end, roundabout-v0's when
 it is this close to the end of an exit road [m]."""
@@ -43,16 +41,10 @@ action's default is 5, so that the ego can brake as hard as the car ahead of it
 
 
 def default_config(env_id: str) -> dict:
-    """highway-env's default config of `env_id`; UsageError for an unknown id."""
-    if env_id not in ENVS:
-        raise UsageError(f"unknown env {env_id!r}; valid: {', '.join(ENVS)}")
-    return _env_class(env_id).default_config()
-
-
-def _env_class(env_id: str):
-    entry = gym.spec(env_id).entry_point
-    module, name = entry.split(":")
-    return getattr(__import__(module, fromlist=[name]), name)
+    """highway-env's default config of `env_id`; UsageError for an unknown or refused id
+    (`envs.check_env`)."""
+    envs.check_env(env_id)
+    return envs.env_class(env_id).default_config()
 
 
 PROTECTED_KEYS = {
@@ -84,7 +76,7 @@ def controller_config(policy_frequency: int | None = None, env_id: str | None = 
                                  f"{env_id}'s simulation frequency {sim_hz} Hz (highway-env "
                                  "silently slows or freezes the world otherwise)")
     action = {"type": "ContinuousAction", "acceleration_range": list(ACCELERATION_RANGE_MPS2)}
-    if env_id == "racetrack-v0":
+    if env_id is not None and envs.is_a(env_id, "RacetrackEnv"):
         action.update(longitudinal=False, lateral=True)
     config = {
         "observation": {
@@ -153,11 +145,12 @@ CONFIG_RANGES = {
 range (every other numeric key: any finite number). controlled_vehicles: the controller drives
 one ego."""
 ENV_CONFIG_RANGES = {
-    "exit-v0": {"lanes_count": ConfigRange(integer=True, lo=2)},
-    "roundabout-v0": {"incoming_vehicle_destination": ConfigRange(integer=True, lo=0, hi=2)},
+    "ExitEnv": {"lanes_count": ConfigRange(integer=True, lo=2)},
+    "RoundaboutEnv": {"incoming_vehicle_destination": ConfigRange(integer=True, lo=0, hi=2)},
 }
-"""Ranges of one env's own: exit-v0 spawns its cars on every lane but the exit's (1 lane: no
-lane to spawn on), roundabout-v0 picks the incoming car's exit from a list of 3."""
+"""Ranges of one env class's own (and its subclasses'): exit-v0 spawns its cars on every lane
+but the exit's (1 lane: no lane to spawn on), roundabout-v0 picks the incoming car's exit from
+a list of 3."""
 
 
 def check_env_config(env_id: str, env_config: dict) -> dict:
@@ -169,7 +162,10 @@ def check_env_config(env_id: str, env_config: dict) -> dict:
     naming the key, the value and what is allowed) otherwise. Returns it with CLI strings read
     as values (`parse_env_value`)."""
     base = default_config(env_id)
-    ranges = {**CONFIG_RANGES, **ENV_CONFIG_RANGES.get(env_id, {})}
+    ranges = dict(CONFIG_RANGES)
+    for name, own in ENV_CONFIG_RANGES.items():
+        if envs.is_a(env_id, name):
+            ranges.update(own)
     out = {}
     for key, raw in env_config.items():
         if key in PROTECTED_KEYS:
@@ -293,7 +289,7 @@ def _env_subclass(env_id: str, fast_sim: bool) -> type:
     `fast_sim`. Rewards: merge-v0 and roundabout-v0 (highway-env 1.12.1) compute theirs with
     `action in [0, 2]`, which raises for a continuous action array; no driver here uses rewards,
     so every env reports 0."""
-    base = _env_class(env_id)
+    base = envs.env_class(env_id)
 
     def _rewards(self, action) -> dict:
         return {}
@@ -302,12 +298,14 @@ def _env_subclass(env_id: str, fast_sim: bool) -> type:
         return 0.0
 
     members = {"_rewards": _rewards, "_reward": _reward}
-    if "_spawn_vehicle" in vars(base) and "step" in vars(base):
+    spawner = next((c for c in base.__mro__ if "_spawn_vehicle" in vars(c)), None)
+    if spawner is not None and "step" in vars(spawner):  # intersection-v0 and its variants
         members.update(_spawning_at_own_rate(base))
-    if base.__name__ == "TwoWayEnv":
+    kinds = {c.__name__ for c in base.__mro__}
+    if "TwoWayEnv" in kinds:
         members.update(_is_truncated=_truncated_at_duration_or_road_end,
                        PERCEPTION_DISTANCE=TWO_WAY_PERCEPTION_M)
-    if base.__name__ == "RoundaboutEnv":
+    if "RoundaboutEnv" in kinds:
         def _is_truncated(self) -> bool:
             return base._is_truncated(self) or _at_network_end(self.road.network, self.vehicle)
 
@@ -505,7 +503,7 @@ def staged_route_scene(env_id: str, ego: tuple[tuple, float, float],
     fifth item, if any, puts the car that far across its lane's centre [m].
     """
     config = dict(env_config or {})
-    if env_id == "intersection-v0":
+    if envs.is_a(env_id, "IntersectionEnv"):
         config.setdefault("spawn_probability", 0.0)
     env = make_env(env_id, env_config=config, render=render)
     env.reset(seed=0)

@@ -17,22 +17,32 @@ import numpy as np
 from apf_highway import safety
 from apf_highway import score as scoring
 from apf_highway.comfort import Comfort, comfort
+from apf_highway.errors import UsageError
 from apf_highway.lane_frame import to_lane_frame
 from apf_highway.route import Route
 
-ARRIVAL_ENVS = ("roundabout-v0", "intersection-v0", "exit-v0")
-"""Envs with a destination, where `arrived` means something (exit-v0: the exit taken)."""
-ONCOMING_ENVS = ("two-way-v0",)
-"""Envs with an oncoming lane, where `crashed_head_on` and `overtook` mean something."""
-METRICS_FOR = {"arrived": ARRIVAL_ENVS, "crashed_head_on": ONCOMING_ENVS,
-               "overtook": ONCOMING_ENVS}
-"""Metrics that apply to some envs only -> those envs."""
+ARRIVAL_CLASSES = ("RoundaboutEnv", "IntersectionEnv", "ExitEnv")
+"""Env classes with a destination, where `arrived` means something (exit-v0: the exit taken)."""
+ONCOMING_CLASSES = ("TwoWayEnv",)
+"""Env classes with an oncoming lane, where `crashed_head_on` and `overtook` mean something."""
+METRICS_FOR = {"arrived": ARRIVAL_CLASSES, "crashed_head_on": ONCOMING_CLASSES,
+               "overtook": ONCOMING_CLASSES}
+"""Metrics that apply to some envs only -> the env classes (and their subclasses) they apply
+to."""
 
 
 def applies(metric: str, env: str) -> bool:
     """Whether `metric` means anything on `env` (`METRICS_FOR`): tables and plots show no value
     where it does not (elsewhere its column is 0 by definition)."""
-    return env in METRICS_FOR.get(metric, (env,))
+    from apf_highway import envs
+
+    classes = METRICS_FOR.get(metric)
+    if classes is None:
+        return True
+    try:
+        return any(envs.is_a(env, name) for name in classes)
+    except UsageError:
+        return False  # an id this highway-env does not register (a stored table's)
 
 
 TTC_CAP_S = 99.0

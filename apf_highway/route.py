@@ -30,8 +30,6 @@ heading [rad] (intersection-v0's exit road leads back into the junction otherwis
 ROAD_END_SPEED_LIMIT_MPS = 0.0
 """The speed limit of the straight run-out past the network's last lane: the road ends there,
 and the ego stops before it (`step.road_end_need`) rather than leave the road [m/s]."""
-ROUTE_ENVS = ("roundabout-v0", "intersection-v0")
-"""The supported envs whose ego drives a route (`plan`: they have a destination)."""
 ENV_DESTINATIONS = {"RoundaboutEnv": "nxs"}
 """Destinations highway-env hard-codes for its own ego, by env class (others read the env's
 `destination` config key)."""

@@ -16,9 +16,12 @@ def run(args, cwd=None):
 
 BAD_INPUTS = [
     (["episode", "--controller", "nope"], "unknown controller 'nope'; valid: circular"),
-    (["episode", "--env", "nope-v0"], "unknown env 'nope-v0'; valid: highway-v0"),
-    (["episode", "--env", "parking-v0"], "unknown env 'parking-v0'; valid: highway-v0, "
-     "highway-fast-v0, merge-v0, roundabout-v0, racetrack-v0, intersection-v0"),
+    (["episode", "--env", "nope-v0"], "unknown env 'nope-v0'; valid: exit-v0, exit-v1, "
+     "highway-v0"),
+    (["episode", "--env", "parking-v0"], "env 'parking-v0' cannot be driven here: a parking lot"),
+    (["episode", "--env", "lane-keeping-v0"], "'lane-keeping-v0' cannot be driven here: one car"),
+    (["bench", "--env", "intersection-multi-agent-v1", "--seeds", "0:1", "--out", "{tmp}/o"],
+     "'intersection-multi-agent-v1' cannot be driven here: several controlled cars"),
     (["episode", "--set", "field.kvv=1"], "did you mean field.kv?"),
     (["episode", "--set", "field.kv=-1"], "field.kv=-1.0 is out of range; allowed: >= 0"),
     (["episode", "--set", "field.b_m=abc"], "field.b_m='abc' is not a number"),

@@ -15,8 +15,9 @@ import numpy as np
 
 from apf_highway.bench import parse_seeds
 from apf_highway.driver import make_driver
+from apf_highway.envs import check_env
 from apf_highway.errors import UsageError
-from apf_highway.highway import ENVS, make_env
+from apf_highway.highway import make_env
 from apf_highway.metrics import MetricsRecorder
 from apf_highway.params import Params
 
@@ -77,8 +78,7 @@ def main(argv=None) -> int:
         seeds = parse_seeds(args.seeds)
         envs = [e for e in args.envs.split(",") if e]
         for e in envs:
-            if e not in ENVS:
-                raise UsageError(f"unknown env {e!r}; valid: {', '.join(ENVS)}")
+            check_env(e)
     except UsageError as exc:
         print(f"check_fast_road: {exc}", file=sys.stderr)
         return 2

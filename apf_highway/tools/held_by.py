@@ -17,12 +17,12 @@ import sys
 
 import numpy as np
 
+from apf_highway import envs
 from apf_highway.bench import parse_seeds
 from apf_highway.cli import episode_arguments, episode_spec
 from apf_highway.episode import run_episode
 from apf_highway.errors import UsageError
 from apf_highway.fields import SHAPES
-from apf_highway.route import ROUTE_ENVS
 from apf_highway.tools.crossing_blocked import alone_needs
 
 
@@ -71,8 +71,10 @@ def main() -> int:
     try:
         if args.every <= 0.0:
             raise UsageError(f"--every {args.every:g} must be positive")
-        if args.env not in ROUTE_ENVS:
-            raise UsageError(f"--env {args.env!r} has no route; valid: {', '.join(ROUTE_ENVS)}")
+        envs.check_env(args.env)
+        if not envs.has_route(args.env):
+            raise UsageError(f"--env {args.env!r} has no route; valid: "
+                             f"{', '.join(e for e in envs.driving_envs() if envs.has_route(e))}")
         if args.controller not in SHAPES:
             raise UsageError(f"--controller {args.controller!r} drives no route; valid: "
                              f"{', '.join(SHAPES)}")

@@ -13,11 +13,11 @@ import sys
 
 import numpy as np
 
+from apf_highway import envs
 from apf_highway.cli import episode_arguments, episode_spec
 from apf_highway.episode import CONTROLLERS, run_episode
 from apf_highway.errors import UsageError
 from apf_highway.fields import SHAPES
-from apf_highway.route import ROUTE_ENVS
 
 
 def frame_line(core, driver, cars: int) -> str:
@@ -52,8 +52,10 @@ def main() -> int:
             lines.append(frame_line(core, driver, args.cars))
 
     try:
-        if args.env not in ROUTE_ENVS:
-            raise UsageError(f"--env {args.env!r} has no route; valid: {', '.join(ROUTE_ENVS)}")
+        envs.check_env(args.env)
+        if not envs.has_route(args.env):
+            raise UsageError(f"--env {args.env!r} has no route; valid: "
+                             f"{', '.join(e for e in envs.driving_envs() if envs.has_route(e))}")
         if args.controller not in SHAPES:
             raise UsageError(f"--controller {args.controller!r} drives no route; valid: "
                              f"{', '.join(c for c in CONTROLLERS if c in SHAPES)}")
