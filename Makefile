@@ -41,6 +41,9 @@ bench: $(BIN)/apf-highway
 	$(BIN)/apf-highway bench experiments/crossing_long.toml --out $(OUT)/crossing_long
 	$(BIN)/apf-highway bench experiments/oncoming_exit.toml --out $(OUT)/oncoming_exit
 	$(BIN)/apf-highway bench experiments/learned.toml --out $(OUT)/learned
+	$(BIN)/apf-highway bench experiments/every_env.toml --out $(OUT)/every_env
+	$(BIN)/apf-highway bench experiments/u_turn_long.toml --out $(OUT)/u_turn_long
+	$(BIN)/apf-highway bench experiments/multi_ego.toml --out $(OUT)/multi_ego
 
 lint: $(BIN)/apf-highway
 	$(BIN)/ruff check apf_highway tests experiments

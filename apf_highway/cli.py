@@ -107,19 +107,21 @@ def cmd_episode(args) -> int:
 
         check_video_path(Path(args.video))
         metrics, timing = record_episode(spec, Path(args.video), overlay=not args.no_overlay)
-        metrics = {**metrics.to_dict(), **timing}
     else:
-        metrics = run_episode(spec).to_dict()
+        metrics, timing = run_episode(spec), {}
+    egos = [{**m.to_dict(), **timing} for m in metrics] if isinstance(metrics, list) else None
+    head = {"env": spec.env, "controller": spec.controller, "seed": spec.seed,
+            "density": spec.density, "params": _params_overrides(args.params, args.set)}
     if args.json:
-        print(json.dumps(_plain({"env": spec.env, "controller": spec.controller,
-                                 "seed": spec.seed, "density": spec.density,
-                                 "params": _params_overrides(args.params, args.set),
-                                 **metrics}),
-                         allow_nan=False))
-    else:
-        print(f"{spec.controller} on {spec.env}, seed {spec.seed}"
-              + (f", density {spec.density:g}" if spec.density else ""))
-        for key, value in metrics.items():
+        body = {"egos": [_plain(e) for e in egos]} if egos else {**metrics.to_dict(), **timing}
+        print(json.dumps(_plain({**head, **body}), allow_nan=False))
+        return 0
+    print(f"{spec.controller} on {spec.env}, seed {spec.seed}"
+          + (f", density {spec.density:g}" if spec.density else ""))
+    for ego, values in enumerate(egos or [{**metrics.to_dict(), **timing}]):
+        if egos:
+            print(f" ego {ego}")
+        for key, value in values.items():
             print(f"  {key:24s} {value:.3f}" if isinstance(value, float) else
                   f"  {key:24s} {value}")
     return 0

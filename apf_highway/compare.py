@@ -1,6 +1,7 @@
 """Paired comparisons: each driver against a baseline on the same episodes.
 
-Two drivers that ran the same env, density, params and seeds met the same traffic at the start,
+Two drivers that ran the same env, density, params and seeds met the same traffic at the start
+(on a multi-ego env, each ego is paired with the same ego of the other driver),
 so the per-seed difference is the fair comparison; separate per-driver intervals waste that
 pairing. For every (controller, baseline, env, density, params) group and metric:
 
@@ -25,7 +26,7 @@ CONTINUOUS = ("score", "score_pace", "mean_speed_mps", "route_progress_m", "rms_
               "min_ttc_s", "min_ttc_projected_s", "lane_changes", "max_abs_lon_jerk_mps3",
               "max_abs_jerk_mps3", "max_abs_lat_accel_mps2", "cars_passed")
 EVENTS = ("crashed", "crashed_at_fault", "comfortable", "ttc_ok", "arrived", "crashed_head_on",
-          "overtook")
+          "overtook", "crashed_between_egos")
 COLUMNS = ("controller", "baseline", "env", "density", "params", "metric", "test", "n",
            "mean_diff", "ci_low", "ci_high", "p_value", "only_controller", "only_baseline")
 
@@ -36,7 +37,8 @@ def paired_comparisons(rows: list[dict], baseline: str = DEFAULT_BASELINE) -> li
     (`metrics.applies`) are skipped; a group without the baseline gives nothing."""
     groups: dict[tuple, dict[str, dict[int, dict]]] = defaultdict(lambda: defaultdict(dict))
     for r in rows:
-        groups[(r["env"], float(r["density"]), r["params"])][r["controller"]][int(r["seed"])] = r
+        groups[(r["env"], float(r["density"]), r["params"])][r["controller"]][
+            (int(r["seed"]), int(r.get("ego") or 0))] = r
     out = []
     for (env, density, params), by_controller in sorted(groups.items()):
         base = by_controller.get(baseline)
@@ -53,7 +55,7 @@ def paired_comparisons(rows: list[dict], baseline: str = DEFAULT_BASELINE) -> li
                 if not applies(metric, env) or not all(
                         _has(a, metric) and _has(b, metric) for a, b in pairs):
                     continue
-                out.append({**key, **_compare(metric, pairs)})
+                out.append({**key, **compared_metric(metric, pairs)})
     return out
 
 
@@ -61,7 +63,9 @@ def _has(row: dict, metric: str) -> bool:
     return row.get(metric) not in (None, "")
 
 
-def _compare(metric: str, pairs: list[tuple[dict, dict]]) -> dict:
+def compared_metric(metric: str, pairs: list[tuple[dict, dict]]) -> dict:
+    """`COLUMNS` of `metric` over (controller row, baseline row) pairs: n, the mean difference
+    with its t 95 % interval, the test and its p (and the discordant pairs of an event)."""
     a = [float(x[metric]) for x, _ in pairs]
     b = [float(y[metric]) for _, y in pairs]
     diffs = [x - y for x, y in zip(a, b, strict=True)]

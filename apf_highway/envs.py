@@ -20,14 +20,12 @@ REFUSED = {
                   "along",
     "LaneKeepingEnv": "one car tracking a lane with its own observation and dynamics, no "
                       "traffic",
-    "MultiAgentIntersectionEnv": "several controlled cars at once; the drivers here drive one "
-                                 "ego",
 }
 """Env classes the drivers cannot drive -> why (an env is refused when any class of its MRO
 is here)."""
 
 
-ROUTE_CLASSES = ("RoundaboutEnv", "IntersectionEnv")
+ROUTE_CLASSES = ("RoundaboutEnv", "IntersectionEnv", "UTurnEnv")
 """Env classes whose ego drives a route (`route.plan`: they have a destination)."""
 
 
@@ -68,6 +66,17 @@ def highway_env_ids() -> tuple[str, ...]:
     return tuple(k for k, spec in gym.registry.items()
                  if isinstance(spec.entry_point, str) and spec.entry_point.startswith(
                      "highway_env."))
+
+
+def twin_of(env_id: str) -> str | None:
+    """The older id of a connected-lane twin (exit-v1 -> exit-v0: the class that
+    `ConnectedLaneNeighboursMixin` is mixed into), or None for an env that is no twin."""
+    mro = env_class(env_id).__mro__
+    names = [c.__name__ for c in mro]
+    if "ConnectedLaneNeighboursMixin" not in names:
+        return None
+    base = mro[names.index("ConnectedLaneNeighboursMixin") + 1]
+    return next((e for e in highway_env_ids() if env_class(e) is base), None)
 
 
 def driving_envs() -> tuple[str, ...]:

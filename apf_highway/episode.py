@@ -6,7 +6,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from apf_highway import route
+from apf_highway import multi_ego, route
 from apf_highway.controller import APFController
 from apf_highway.driver import built_in_names, make_driver
 from apf_highway.errors import UsageError
@@ -33,15 +33,20 @@ class EpisodeSpec:
 
 
 def run_episode(spec: EpisodeSpec, render: bool = False,
-                on_frame: Callable | None = None) -> EpisodeMetrics:
-    """Drive one episode to its end (crash or time limit) and return its metrics.
+                on_frame: Callable | None = None) -> EpisodeMetrics | list[EpisodeMetrics]:
+    """Drive one episode to its end (crash or time limit) and return its metrics: on a
+    multi-ego env (`multi_ego.is_multi_ego`) a list, one per controlled car, each driven by a
+    driver of its own (`multi_ego.MultiEgo`).
 
     The seed flows through `env.reset(seed=...)`. With `render`, `on_frame(env, driver)` is called
     after reset and after every step (every simulation frame: policy = simulation frequency).
     """
     from apf_highway.highway import make_env
 
-    driver = make_driver(spec.controller, spec.params)
+    if multi_ego.is_multi_ego(spec.env):
+        driver = multi_ego.MultiEgo(lambda: make_driver(spec.controller, spec.params))
+    else:
+        driver = make_driver(spec.controller, spec.params)
     env = make_env(spec.env, density=spec.density, render=render, env_config=spec.env_config,
                    stock_sim=spec.stock_sim, driver_config=driver.env_config(spec.env))
     try:
@@ -51,13 +56,18 @@ def run_episode(spec: EpisodeSpec, render: bool = False,
         env.close()
 
 
-def drive(env, driver, obs, on_frame: Callable | None = None) -> EpisodeMetrics:
+def drive(env, driver, obs, on_frame: Callable | None = None
+          ) -> EpisodeMetrics | list[EpisodeMetrics]:
     """Reset `driver` on the (already reset) env and step until the episode ends; an action
-    outside the env's action space (a wrong shape, a non-finite value) is a UsageError."""
+    outside the env's action space (a wrong shape, a non-finite value) is a UsageError. A
+    `multi_ego.MultiEgo` driver gets a list of metrics, one per ego (each with its share of
+    the drivers' time)."""
     driver.reset(env)
     core = env.unwrapped
-    recorder = MetricsRecorder(1.0 / core.config["policy_frequency"], route.plan(core),
-                               route.arrival_test(core))
+    several = isinstance(driver, multi_ego.MultiEgo)
+    views = driver.views if several else [core]  # the env as each ego sees it
+    recorders = [MetricsRecorder(1.0 / view.config["policy_frequency"], route.plan(view),
+                                 route.arrival_test(view)) for view in views]
     if on_frame:
         on_frame(env, driver)
     done = False
@@ -70,11 +80,13 @@ def drive(env, driver, obs, on_frame: Callable | None = None) -> EpisodeMetrics:
                              f"{env.action_space} (t = {core.time:.2f} s)")
         obs, _, terminated, truncated, _ = env.step(action)
         t2 = time.perf_counter()
-        recorder.update(core, t1 - t0, t2 - t1)
+        for view, recorder in zip(views, recorders, strict=True):
+            recorder.update(view, (t1 - t0) / len(views), t2 - t1)
         if on_frame:
             on_frame(env, driver)
         done = terminated or truncated
-    return recorder.result()
+    results = [recorder.result() for recorder in recorders]
+    return results if several else results[0]
 
 
 def drive_staged(env_id: str, ego: tuple, cars: list, shape: str, env_config: dict | None = None,

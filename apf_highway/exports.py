@@ -31,12 +31,12 @@ EPISODE_COLUMNS = ("controller", "env", "seed", "density", "params", "crashed", 
                    "comfortable", "arrived", "route_progress_m", "crashed_head_on",
                    "cars_passed", "overtook", "score", "score_pace", "progress_ratio",
                    "limit_progress_m", "pace_progress_m", "mean_overspeed_mps",
-                   "against_flow_m")
+                   "against_flow_m", "ego", "crashed_between_egos")
 FLAGS = ("crashed", "offroad", "crashed_at_fault", "ttc_ok", "speed_limit_ok", "comfortable",
-         "arrived", "crashed_head_on", "overtook")
+         "arrived", "crashed_head_on", "overtook", "crashed_between_egos")
 RATES = {"at_fault": "crashed_at_fault", "comfortable": "comfortable", "ttc_ok": "ttc_ok",
          "speed_limit_ok": "speed_limit_ok", "arrived": "arrived", "head_on": "crashed_head_on",
-         "overtook": "overtook"}
+         "overtook": "overtook", "between_egos": "crashed_between_egos"}
 """Summary rate columns (with Wilson intervals) -> the episode flag they count."""
 SUMMARY_COLUMNS = ("controller", "env", "density", "params", "episodes", "collision_rate",
                    "collision_ci_low", "collision_ci_high", "offroad_rate", "mean_speed_mps",
@@ -124,8 +124,10 @@ def episode_rows(store_rows: list[dict]) -> list[dict]:
     for r in store_rows:
         row = dict(r)
         for flag in FLAGS:
-            row[flag] = int(bool(row[flag]))
+            if flag in row:  # a store read read-only may predate a flag
+                row[flag] = int(bool(row[flag]))
         row["lane_changes"] = int(row["lane_changes"])
+        row["ego"] = int(row.get("ego") or 0)
         out.append(row)
     return out
 

@@ -68,7 +68,10 @@ def _features(vehicle: Vehicle) -> dict:
 
 def accelerate(observation):
     """The same observation as a `FastKinematicObservation` (its class swapped, its settings
-    untouched); an observation of any other class is left as it is."""
+    untouched), each agent's of a multi-agent observation too; an observation of any other
+    class is left as it is."""
+    for agent in getattr(observation, "agents_observation_types", ()):
+        accelerate(agent)
     if type(observation) is KinematicObservation:
         observation.__class__ = FastKinematicObservation
     return observation

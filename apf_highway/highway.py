@@ -146,11 +146,12 @@ range (every other numeric key: any finite number). controlled_vehicles: the con
 one ego."""
 ENV_CONFIG_RANGES = {
     "ExitEnv": {"lanes_count": ConfigRange(integer=True, lo=2)},
+    "MultiAgentIntersectionEnv": {"controlled_vehicles": ConfigRange(integer=True, lo=1, hi=4)},
     "RoundaboutEnv": {"incoming_vehicle_destination": ConfigRange(integer=True, lo=0, hi=2)},
 }
 """Ranges of one env class's own (and its subclasses'): exit-v0 spawns its cars on every lane
-but the exit's (1 lane: no lane to spawn on), roundabout-v0 picks the incoming car's exit from
-a list of 3."""
+but the exit's (1 lane: no lane to spawn on), the multi-agent intersection places its
+controlled cars one per arm, roundabout-v0 picks the incoming car's exit from a list of 3."""
 
 
 def check_env_config(env_id: str, env_config: dict) -> dict:
@@ -442,7 +443,8 @@ class IDMReference:
         if goal is not None:
             ego.plan_route_to(goal)
         core.road.vehicles[core.road.vehicles.index(old)] = ego
-        core.controlled_vehicles[0] = ego
+        mine = next(i for i, v in enumerate(core.controlled_vehicles) if v is old)
+        core.controlled_vehicles[mine] = ego  # the ego of a multi-ego env's view is not 0
         self.size = core.action_type.space().shape[0]
 
     def act(self, obs) -> np.ndarray:

@@ -21,12 +21,14 @@ from apf_highway.errors import UsageError
 from apf_highway.lane_frame import to_lane_frame
 from apf_highway.route import Route
 
-ARRIVAL_CLASSES = ("RoundaboutEnv", "IntersectionEnv", "ExitEnv")
+ARRIVAL_CLASSES = ("RoundaboutEnv", "IntersectionEnv", "ExitEnv", "UTurnEnv")
 """Env classes with a destination, where `arrived` means something (exit-v0: the exit taken)."""
 ONCOMING_CLASSES = ("TwoWayEnv",)
 """Env classes with an oncoming lane, where `crashed_head_on` and `overtook` mean something."""
+MULTI_EGO_CLASSES = ("MultiAgentIntersectionEnv",)
+"""Env classes with several controlled cars, where `crashed_between_egos` means something."""
 METRICS_FOR = {"arrived": ARRIVAL_CLASSES, "crashed_head_on": ONCOMING_CLASSES,
-               "overtook": ONCOMING_CLASSES}
+               "overtook": ONCOMING_CLASSES, "crashed_between_egos": MULTI_EGO_CLASSES}
 """Metrics that apply to some envs only -> the env classes (and their subclasses) they apply
 to."""
 
@@ -90,6 +92,8 @@ class EpisodeMetrics:
     progress_ratio: float
     score: float
     score_pace: float
+    crashed_between_egos: bool
+    """The ego's collision was with another ego of a multi-ego env (0 on single-ego envs)."""
 
     def to_dict(self) -> dict:
         """The metrics as plain Python values (bool, int, float; never a numpy scalar), so
@@ -119,7 +123,7 @@ class MetricsRecorder:
         self.env_step_s: list[float] = []
         self.velocity: list[np.ndarray] = []
         self.heading: list[float] = []
-        self.crashed_at_fault = self.crashed_head_on = False
+        self.crashed_at_fault = self.crashed_head_on = self.crashed_between_egos = False
         self.ahead_ids: set[int] = set()  # same-direction cars seen ahead of the ego
         self.passed_ids: set[int] = set()  # ... and later behind it
         self.min_ttc_projected = np.inf
@@ -137,6 +141,8 @@ class MetricsRecorder:
             other = _crash_partner(core, ego)
             self.crashed_head_on = other is not None and abs(
                 _wrap(other.heading - ego.heading)) > HEAD_ON_RAD
+            self.crashed_between_egos = other is not None and any(
+                other is v for v in getattr(core, "controlled_vehicles", ()))
         self.crashed |= bool(ego.crashed)
         self.velocity.append(np.array(ego.velocity, dtype=float))
         self.heading.append(float(ego.heading))
@@ -283,6 +289,7 @@ class MetricsRecorder:
             progress_ratio=by_limit.progress,
             score=by_limit.value,
             score_pace=scoring.score(**terms, reference_m=pace_progress).value,
+            crashed_between_egos=self.crashed_between_egos,
         )
 
 

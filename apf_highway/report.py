@@ -15,12 +15,13 @@ Published tables sit between two comments in a Markdown file:
 
 KIND is `short` (collisions, at fault, speed, TTC, comfort, arrived where it applies: the table
 `bench` prints), `full` (every summary column: summary.md's), `paired` (each controller
-against `baseline=NAME`, default centred-ellipse) or `include` (FOLDER is a Markdown table file
-another command wrote, e.g. `apf-highway paper`'s paper_metrics.md, copied as it is); keys
-filter the rows: `env=`, `density=`,
-`controller=` (comma lists) and `params=` (`{}`: the defaults); `metrics=` (comma list) the
-paired table's metrics. FOLDER is relative to the repository root (docs/'s parent for files in
-docs/ and its folders).
+against `baseline=NAME`, default centred-ellipse), `twins` (each connected-lane twin against
+its older id, `envs.twin_of`, driver by driver on the seeds both ran) or `include` (FOLDER is
+a Markdown table file another command wrote, e.g. `apf-highway paper`'s paper_metrics.md,
+copied as it is); keys filter the rows: `env=`, `density=`, `controller=` (comma lists) and
+`params=` (`{}`: the defaults), `ego=` (one car of a multi-ego env); `metrics=` (comma list)
+the paired table's metrics. FOLDER is
+relative to the repository root (docs/'s parent for files in docs/ and its folders).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import html
 import re
 from pathlib import Path
 
-from apf_highway.compare import DEFAULT_BASELINE, load_rows, paired_comparisons
+from apf_highway.compare import DEFAULT_BASELINE, compared_metric, load_rows, paired_comparisons
 from apf_highway.errors import UsageError
 from apf_highway.exports import (
     FLAGS,
@@ -41,9 +42,9 @@ from apf_highway.exports import (
 )
 from apf_highway.metrics import applies
 
-KINDS = ("short", "full", "paired", "include")
+KINDS = ("short", "full", "paired", "twins", "include")
 MARKER = re.compile(r"<!-- report (?P<spec>[^>]*?) -->\n(?P<body>.*?)<!-- /report -->", re.S)
-FILTERS = ("env", "density", "controller", "params", "baseline", "metrics")
+FILTERS = ("env", "density", "controller", "params", "baseline", "metrics", "ego")
 FIGURES = ("collision_speed.png", "speed_vs_safety.png", "compare.png")
 
 
@@ -73,7 +74,8 @@ def folder_rows(folder: Path) -> list[dict]:
 
 
 def select(rows: list[dict], filters: dict[str, str]) -> list[dict]:
-    """The rows that pass `filters` (env, density, controller: comma lists; params: exact)."""
+    """The rows that pass `filters` (env, density, controller: comma lists; params: exact;
+    ego: one ego of a multi-ego env, 0 on every other)."""
     keep = rows
     if "env" in filters:
         keep = [r for r in keep if r["env"] in filters["env"].split(",")]
@@ -84,6 +86,8 @@ def select(rows: list[dict], filters: dict[str, str]) -> list[dict]:
         keep = [r for r in keep if float(r["density"]) in wanted]
     if "params" in filters:
         keep = [r for r in keep if r["params"] == filters["params"]]
+    if "ego" in filters:
+        keep = [r for r in keep if int(r.get("ego") or 0) == int(filters["ego"])]
     return keep
 
 
@@ -167,6 +171,56 @@ def paired_markdown(compared: list[dict], metrics: tuple[str, ...] = PAIRED_METR
     return markdown_table(header, rows) if rows else ""
 
 
+TWIN_METRICS = ("score", "crashed", "crashed_at_fault", "arrived", "mean_speed_mps")
+"""The twins table's metrics."""
+SAME_EPISODE = ("crashed", "distance_m", "mean_speed_mps", "min_gap_m", "rms_jerk_mps3")
+"""Columns that two episodes share when their traffic did not part (the twins table's "same
+episode" count)."""
+
+
+def twins_markdown(rows: list[dict]) -> str:
+    """Each connected-lane twin in `rows` against its older id (`envs.twin_of`) in them, for
+    each driver, density and params both ran, on the seeds both ran: how many episodes came
+    out the same (`SAME_EPISODE`: the traffic never parted), and the paired difference (twin -
+    older) of each of `TWIN_METRICS` that applies and is stored, as in the paired table."""
+    from apf_highway import envs
+
+    by_key: dict[tuple, dict[int, dict]] = {}
+    for r in rows:
+        by_key.setdefault((r["env"], r["controller"], float(r["density"]), r["params"]),
+                          {})[(int(r["seed"]), int(r.get("ego") or 0))] = r
+    out, params_seen = [], set()
+    for (env, controller, density, params), episodes in sorted(by_key.items()):
+        older = envs.twin_of(env) if env in envs.highway_env_ids() else None
+        base = by_key.get((older, controller, density, params))
+        if base is None:
+            continue
+        seeds = sorted(set(episodes) & set(base))
+        if not seeds:
+            continue
+        pairs = [(episodes[s], base[s]) for s in seeds]
+        same = sum(all(a.get(k) == b.get(k) for k in SAME_EPISODE) for a, b in pairs)
+        params_seen.add(params)
+        cells = [controller, env, older, f"{density:g}", params, str(len(seeds)), str(same)]
+        for metric in TWIN_METRICS:
+            if not applies(metric, env) or not all(
+                    a.get(metric) not in (None, "") and b.get(metric) not in (None, "")
+                    for a, b in pairs):
+                cells.append("–")
+                continue
+            r = compared_metric(metric, pairs)
+            scale, unit = (100, " %") if r["test"] == "exact McNemar" else (1, "")
+            cells.append(f"{scale * r['mean_diff']:+.2f}{unit} [{scale * r['ci_low']:+.2f}, "
+                         f"{scale * r['ci_high']:+.2f}], p = {r['p_value']:.2g}")
+        out.append(cells)
+    if not out:
+        raise UsageError("no connected-lane twin and its older id ran the same driver here")
+    with_params = len(params_seen) > 1
+    header = ["controller", "twin", "older id", "density", *(["params"] if with_params else []),
+              "n", "same episode", *TWIN_METRICS]
+    return markdown_table(header, [c if with_params else c[:4] + c[5:] for c in out])
+
+
 def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) -> str:
     """One table of `KINDS` from episode rows, after `select`."""
     filters = filters or {}
@@ -177,6 +231,8 @@ def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) ->
         return short_markdown(summarise(rows))
     if kind == "full":
         return summary_markdown(summarise(rows))
+    if kind == "twins":
+        return twins_markdown(rows)
     if kind == "paired":
         metrics = tuple(filters["metrics"].split(",")) if "metrics" in filters else (
             PAIRED_METRICS)

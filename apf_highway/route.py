@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -30,9 +31,10 @@ heading [rad] (intersection-v0's exit road leads back into the junction otherwis
 ROAD_END_SPEED_LIMIT_MPS = 0.0
 """The speed limit of the straight run-out past the network's last lane: the road ends there,
 and the ego stops before it (`step.road_end_need`) rather than leave the road [m/s]."""
-ENV_DESTINATIONS = {"RoundaboutEnv": "nxs"}
-"""Destinations highway-env hard-codes for its own ego, by env class (others read the env's
-`destination` config key)."""
+ENV_DESTINATIONS = {"RoundaboutEnv": "nxs", "UTurnEnv": "d"}
+"""Destinations by env class, where the env's config has no `destination` key: the exit
+roundabout-v0 hard-codes for its own ego, and u-turn-v0's road end past the U-turn (the env
+names none: its reward only asks for speed and the left lane)."""
 
 
 @dataclass(frozen=True)
@@ -73,8 +75,8 @@ def arrival_test(core):
 
 
 def destination(core) -> str | None:
-    """The node highway-env routes its own ego to in this env, or None (no destination: the
-    ego drives straight on)."""
+    """The node the ego drives to in this env (`ENV_DESTINATIONS`, else the config's
+    `destination`), or None (no destination: the ego drives its lanes)."""
     name = next((ENV_DESTINATIONS[c.__name__] for c in type(core).__mro__
                  if c.__name__ in ENV_DESTINATIONS), None)
     return name or core.config.get("destination")
@@ -98,7 +100,20 @@ def plan(core) -> Route | None:
     lanes = [start]
     for to in nodes[1:]:
         lanes.append(_next_lane(network, lanes[-1], to))
+        if _arrives_on(core, network, lanes[-1]):
+            break  # the env's own arrival comes first (a multi-ego intersection's ego 1)
     return Route(*sample(network, lanes))
+
+
+def _arrives_on(core, network, index) -> bool:
+    """Whether the env's own arrival test (`has_arrived`, intersection-v0's) holds at the end
+    of lane `index`: a route goes no further (intersection-multi-agent's ego on arm 1 is sent
+    to `o1`, its own arm, by a way out of the junction and back in)."""
+    if not hasattr(core, "has_arrived"):
+        return False
+    lane = network.get_lane(index)
+    probe = SimpleNamespace(lane_index=index, lane=lane, position=lane.position(lane.length, 0))
+    return bool(core.has_arrived(probe))
 
 
 def _next_lane(network, index, to) -> tuple:
@@ -117,7 +132,9 @@ def sample(network, lanes: list) -> tuple[tuple, np.ndarray, float, float]:
     at its end and joins the next `BRIDGE_M` after the point nearest that end, on a cubic
     Hermite curve (position and heading continuous; its samples marked `PATH_BRIDGE`). It stays
     on the previous lane to its end because a car whose centre is on no lane is off the road
-    (`metrics.on_road`)."""
+    (`metrics.on_road`). Where it begins there but at a corner (roundabout-generic-v0's entries
+    meet the ring's lane at its start, 1.15 rad off), the curve cuts the corner from
+    `CORNER_CUT_M` before it to as far after, across the two lanes' overlap."""
     run_out = list(lanes)
     while len(run_out) < 50:  # the network's next lanes past the route's end, while they exist
         last = run_out[-1]
@@ -139,10 +156,18 @@ def sample(network, lanes: list) -> tuple[tuple, np.ndarray, float, float]:
         prev, lane = objects[k - 1], objects[k]
         p_end = np.asarray(prev.position(prev.length, 0.0))
         s_join = min(max(float(lane.local_coordinates(p_end)[0]), 0.0), lane.length)
-        if np.linalg.norm(np.asarray(lane.position(s_join, 0.0)) - p_end) <= JOIN_TOLERANCE_M:
+        turn = abs(math.remainder(lane.heading_at(s_join) - prev.heading_at(prev.length),
+                                  math.tau))
+        joined = np.linalg.norm(np.asarray(lane.position(s_join, 0.0)) - p_end
+                                ) <= JOIN_TOLERANCE_M
+        if joined and turn <= JOIN_TURN_TOLERANCE_RAD:
             starts[k] = s_join
             continue
-        starts[k] = min(s_join + BRIDGE_M, lane.length)
+        if joined:  # a corner: cut it, from CORNER_CUT_M before it to as far after
+            ends[k - 1] = max(ends[k - 1] - CORNER_CUT_M, starts[k - 1])
+            starts[k] = min(s_join + CORNER_CUT_M, lane.length)
+        else:
+            starts[k] = min(s_join + BRIDGE_M, lane.length)
         bridges[k] = (prev, ends[k - 1], lane, starts[k])
     points: list[tuple[float, float, float, float, float]] = []  # x, y, heading, width, limit
     on_bridge: list[float] = []  # 1 for a bridge's sample
@@ -198,7 +223,13 @@ def path_table(x, y, heading, s, width, speed_limit, curv, lane_start, bridge=0.
 
 
 JOIN_TOLERANCE_M = 0.5
-"""Lanes whose ends are this close join without a bridge [m]."""
+"""Lanes whose ends are this close join without a bridge [m] ..."""
+JOIN_TURN_TOLERANCE_RAD = 0.2
+"""... and their headings there this close [rad]: roundabout-generic-v0's entries meet the
+ring at its lanes' start with a 1.15 rad corner, which no car at speed follows."""
+CORNER_CUT_M = 6.0
+"""A bridge across such a corner leaves the previous lane this far before it and joins the next
+this far after it [m] (both lanes are 4 m wide there: the cut stays on the road)."""
 BRIDGE_M = 8.0
 """A bridge between lanes that do not join ends this far into the next lane [m]."""
 

@@ -1,7 +1,9 @@
 """Results store: one sqlite row per finished episode, committed as it finishes (resume-safe).
 
-Rows are keyed by (controller, env, density, params, seed); `params` is the canonical JSON of the
-overrides that differ from the defaults. A rerun skips keys that are done; an episode that raised
+Rows are keyed by (controller, env, density, params, seed, ego); `params` is the canonical JSON
+of the overrides that differ from the defaults, and `ego` numbers the controlled cars of a
+multi-ego env (0 on every other env): an episode is one row per ego, recorded together. A rerun
+skips episodes that are done; an episode that raised
 is stored with status 'failed' and its error, and is retried by the next run.
 
 A store that another process holds locked is waited for (`LOCK_WAIT_S`, a signal stops the wait
@@ -25,14 +27,20 @@ TOOL = "apf-highway"
 """The `meta` row that marks a store as ours."""
 METRIC_COLUMNS = tuple(EpisodeMetrics.__dataclass_fields__)
 KEY_COLUMNS = ("controller", "env", "density", "params", "seed")
+"""An episode's key (its rows add `ego`)."""
+KNOWN_BEFORE = {"crashed_between_egos": 0.0}
+"""Metrics whose value is known in every row of a store older than them: multi-ego envs ran
+only once `crashed_between_egos` existed, so an older row's is 0 (filled in, not recomputed)."""
 
-_SCHEMA = f"""
-CREATE TABLE IF NOT EXISTS episodes (
+_EPISODES = f"""
+CREATE TABLE IF NOT EXISTS {{name}} (
     controller TEXT NOT NULL, env TEXT NOT NULL, density REAL NOT NULL, params TEXT NOT NULL,
-    seed INTEGER NOT NULL, status TEXT NOT NULL, error TEXT,
+    seed INTEGER NOT NULL, ego INTEGER NOT NULL DEFAULT 0, status TEXT NOT NULL, error TEXT,
     {", ".join(f"{c} REAL" for c in METRIC_COLUMNS)},
-    PRIMARY KEY (controller, env, density, params, seed)
+    PRIMARY KEY (controller, env, density, params, seed, ego)
 );
+"""
+_SCHEMA = _EPISODES.format(name="episodes") + """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 """
 
@@ -91,6 +99,7 @@ class ResultsStore:
         if self.readonly:
             return
         self._run(lambda: self.db.executescript(_SCHEMA))
+        self._run(self._add_ego_key)
         self._run(self._add_missing_columns)
         self._run(lambda: (self.db.execute("INSERT OR IGNORE INTO meta VALUES ('tool', ?)",
                                            (TOOL,)), self.db.commit()))
@@ -119,13 +128,33 @@ class ResultsStore:
                 signals.check()
                 time.sleep(_LOCK_POLL_S)
 
+    def _add_ego_key(self) -> None:
+        """A store written before multi-ego envs (no `ego` column) is rebuilt, in one
+        transaction, with `ego` in its key and 0 in every row (they are all single-ego), and
+        the metrics `KNOWN_BEFORE` it lacks filled in."""
+        have = [r[1] for r in self.db.execute("PRAGMA table_info(episodes)")]
+        if "ego" in have:
+            return
+        kept = ", ".join(have)
+        known = "".join(f"UPDATE episodes_keyed SET {c} = {value!r};"
+                        for c, value in KNOWN_BEFORE.items() if c not in have)
+        self.db.executescript(
+            "BEGIN;" + _EPISODES.format(name="episodes_keyed")
+            + f"INSERT INTO episodes_keyed ({kept}) SELECT {kept} FROM episodes;" + known
+            + "DROP TABLE episodes; ALTER TABLE episodes_keyed RENAME TO episodes; COMMIT;")
+
     def _add_missing_columns(self) -> None:
-        """A store written before a metric existed gets its column (empty); `done_keys` then
-        counts its episodes as not done, so a rerun recomputes them (never a default)."""
+        """A store written before a metric existed gets its column: empty, so that `done_keys`
+        counts its episodes as not done and a rerun recomputes them (never a default), but for
+        the metrics `KNOWN_BEFORE`, filled with their known value."""
         have = {r[1] for r in self.db.execute("PRAGMA table_info(episodes)")}
         for column in METRIC_COLUMNS:
             if column not in have:
                 self.db.execute(f"ALTER TABLE episodes ADD COLUMN {column} REAL")
+                if column in KNOWN_BEFORE:
+                    self.db.execute(f"UPDATE episodes SET {column} = ?",
+                                    (KNOWN_BEFORE[column],))
+        self.db.commit()
 
     def _is_ours(self) -> bool:
         row = self.db.execute("SELECT value FROM meta WHERE key = 'tool'").fetchone()
@@ -150,26 +179,38 @@ class ResultsStore:
                                            (key, value)), self.db.commit()))
 
     def done_keys(self) -> set[tuple]:
-        """Keys of the episodes finished with every metric column filled."""
+        """Keys of the episodes finished with every metric column filled (in any ego's row:
+        an episode's rows are recorded together)."""
         complete = " AND ".join(f"{c} IS NOT NULL" for c in METRIC_COLUMNS)
         rows = self._run(lambda: self.db.execute(
             f"SELECT {', '.join(KEY_COLUMNS)} FROM episodes WHERE status = 'ok' AND {complete}"
         ).fetchall())
         return {tuple(r) for r in rows}
 
-    def record(self, key: tuple, metrics: EpisodeMetrics | None, error: str | None = None
-               ) -> None:
-        """Insert or replace one episode and commit at once."""
-        values = [None] * len(METRIC_COLUMNS)
-        if metrics is not None:
-            d = metrics.to_dict()
-            values = [float(d[c]) for c in METRIC_COLUMNS]
+    def record(self, key: tuple, metrics: EpisodeMetrics | list | None,
+               error: str | None = None) -> None:
+        """Insert or replace one episode (`metrics`: one per ego, or one for a single-ego
+        env; None with an error) and commit at once."""
+        egos = metrics if isinstance(metrics, list) else [metrics]
         status = "ok" if error is None else "failed"
-        cols = (*KEY_COLUMNS, "status", "error", *METRIC_COLUMNS)
-        self._run(lambda: (self.db.execute(
-            f"INSERT OR REPLACE INTO episodes ({', '.join(cols)}) "
-            f"VALUES ({', '.join('?' * len(cols))})", (*key, status, error, *values)),
-            self.db.commit()))
+        cols = (*KEY_COLUMNS, "ego", "status", "error", *METRIC_COLUMNS)
+        rows = []
+        for ego, m in enumerate(egos):
+            values = [None] * len(METRIC_COLUMNS)
+            if m is not None:
+                d = m.to_dict()
+                values = [float(d[c]) for c in METRIC_COLUMNS]
+            rows.append((*key, ego, status, error, *values))
+
+        where = " AND ".join(f"{c} = ?" for c in KEY_COLUMNS)
+
+        def write():
+            self.db.execute(f"DELETE FROM episodes WHERE {where}", key)
+            self.db.executemany(f"INSERT INTO episodes ({', '.join(cols)}) "
+                                f"VALUES ({', '.join('?' * len(cols))})", rows)
+            self.db.commit()
+
+        self._run(write)
 
     def rows(self, status: str = "ok") -> list[dict]:
         """Episodes of a status; 'ok' rows only with every metric column filled (of those the
@@ -182,7 +223,7 @@ class ResultsStore:
         def select():
             cur = self.db.execute(
                 f"SELECT * FROM episodes WHERE status = ?{complete} ORDER BY controller, env, "
-                "density, params, seed", (status,))
+                "density, params, seed" + (", ego" if "ego" in have else ""), (status,))
             return [c[0] for c in cur.description], cur.fetchall()
 
         names, rows = self._run(select)

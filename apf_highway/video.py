@@ -29,11 +29,19 @@ def _lane_to_world(lane, s: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 
 def draw_overlay(frame: np.ndarray, env, driver, label: str) -> np.ndarray:
-    """The frame with the driver's last fields, force and a text panel drawn on it."""
+    """The frame with the driver's last fields, force and a text panel drawn on it (on a
+    multi-ego env, each ego's driver's fields; the panel is the first ego's)."""
     image = Image.fromarray(frame)
     draw = ImageDraw.Draw(image)
     core = env.unwrapped
     surface = core.viewer.sim_surface
+    for each in getattr(driver, "drivers", [driver])[::-1]:
+        decision = _draw_fields(draw, surface, each)
+    return _panel(image, draw, core, decision, label)
+
+
+def _draw_fields(draw, surface, driver):
+    """One driver's last fields, its force and its route drawn; returns its last decision."""
     decision = getattr(driver, "last", None)
     if decision is not None:
         scene = decision.scene
@@ -50,6 +58,11 @@ def draw_overlay(frame: np.ndarray, env, driver, label: str) -> np.ndarray:
         force = decision.force_sd * FORCE_PX_PER_UNIT
         draw.line([start, (start[0] + force[0], start[1] + force[1])], fill=(0, 0, 0), width=2)
         _draw_route(draw, surface, driver, scene.position)
+    return decision
+
+
+def _panel(image, draw, core, decision, label: str) -> np.ndarray:
+    """The text panel: the label, the time and the ego's speed and commands."""
     ego = core.vehicle
     accel = decision.accel_mps2 if decision is not None else ego.action.get("acceleration", 0.0)
     steer = decision.steering_rad if decision is not None else ego.action.get("steering", 0.0)
@@ -127,9 +140,17 @@ def _encode(path: str, frames, fps: int) -> None:
                                     quality=6, ffmpeg_log_level="error")
     try:
         for frame in frames:
-            writer.append_data(frame)
+            writer.append_data(frame if path.lower().endswith(".gif") else even_sized(frame))
     finally:
         writer.close()
+
+
+def even_sized(frame: np.ndarray) -> np.ndarray:
+    """The frame with its last row and column repeated where its height or width is odd:
+    H.264 in yuv420p needs both even (u-turn-v0 renders 789 x 289)."""
+    h, w = frame.shape[:2]
+    return np.pad(frame, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge") if h % 2 or w % 2 \
+        else frame
 
 
 def record_episode(spec: EpisodeSpec, path: Path, overlay: bool = True):
@@ -162,6 +183,7 @@ def record_comparison(specs: list[EpisodeSpec], out: Path, overlay: bool = True
         path = out / f"{spec.env}_{spec.controller}_seed{spec.seed}.mp4"
         metrics, _ = record_episode(spec, path, overlay)
         paths.append(path)
+        metrics = metrics[0] if isinstance(metrics, list) else metrics  # several egos: the first
         notes.append(f"{spec.controller}: crashed={metrics.crashed} "
                      f"mean_speed={metrics.mean_speed_mps:.1f} m/s "
                      f"lane_changes={metrics.lane_changes}")

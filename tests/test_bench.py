@@ -79,7 +79,7 @@ def _fake_metrics(seed: int) -> EpisodeMetrics:
                           cars_passed=seed % 4, overtook=seed % 4 > 0, mean_overspeed_mps=0.0,
                           against_flow_m=0.0, limit_progress_m=300.0, pace_progress_m=250.0,
                           progress_ratio=(200.0 + seed) / 300.0, score=0.5 + 0.01 * seed,
-                          score_pace=0.6 + 0.01 * seed)
+                          score_pace=0.6 + 0.01 * seed, crashed_between_egos=False)
 
 
 def test_resume_skips_done_and_retries_failed(tmp_path, monkeypatch):

@@ -120,3 +120,31 @@ def test_the_html_report_renders_in_headless_chromium(tmp_path):
     assert int(counts["images"]) == figures >= 2 and counts["drawn"] == counts["images"]
     console = [line for line in result.stderr.splitlines() if "CONSOLE" in line]
     assert console == [], console
+
+
+def _twin_row(env, seed, speed, crashed=0):
+    return {"env": env, "controller": "focal-relative", "density": 0.0, "params": "{}",
+            "seed": seed, "crashed": crashed, "crashed_at_fault": 0, "distance_m": 10 * speed,
+            "mean_speed_mps": speed, "min_gap_m": 5.0, "rms_jerk_mps3": 1.0,
+            "score": speed / 100}
+
+
+def test_the_twins_table_pairs_a_connected_lane_twin_with_its_older_id_by_seed():
+    from apf_highway.report import twins_markdown
+
+    rows = [_twin_row("merge-v0", s, v) for s, v in ((1, 20.0), (2, 21.0), (3, 22.0))]
+    rows += [_twin_row("merge-v1", s, v) for s, v in ((1, 20.0), (2, 23.0), (3, 25.0), (4, 9.0))]
+    text = twins_markdown(rows)
+    cells = [c.strip() for c in text.splitlines()[2].strip("|").split("|")]
+    assert cells[:6] == ["focal-relative", "merge-v1", "merge-v0", "0", "3", "1"]
+    assert cells[10].startswith("+1.67 [")  # mean speed: (0 + 2 + 3) / 3 over seeds 1-3
+    assert cells[9] == "–"  # merge-v0 has no destination: arrived does not apply
+    with pytest.raises(UsageError, match="no connected-lane twin"):
+        twins_markdown([r for r in rows if r["env"] == "merge-v1"])
+
+
+def test_the_ego_filter_keeps_one_car_of_a_multi_ego_env():
+    rows = [{**_twin_row("intersection-multi-agent-v1", 1, 5.0), "ego": e} for e in (0, 1)]
+    rows.append(_twin_row("merge-v0", 1, 20.0))  # a single-ego row: no ego column, ego 0
+    assert [r.get("ego", 0) for r in report.select(rows, {"ego": "1"})] == [1]
+    assert len(report.select(rows, {"ego": "0"})) == 2

@@ -107,3 +107,24 @@ def test_a_bad_video_path_is_refused_before_the_episode(tmp_path, name, message)
     (tmp_path / "folder.mp4").mkdir()
     with pytest.raises(UsageError, match=message):
         check_video_path(tmp_path / name)
+
+
+def test_a_clip_of_odd_size_is_written_one_pixel_larger(tmp_path):
+    """u-turn-v0 renders 789 x 289: H.264 in yuv420p needs even sides."""
+    import imageio.v2 as imageio
+
+    from apf_highway.video import write_video
+
+    frames = [np.full((289, 789, 3), 40 * k, dtype=np.uint8) for k in range(3)]
+    write_video(tmp_path / "odd.mp4", frames, 15)
+    decoded = imageio.mimread(tmp_path / "odd.mp4", memtest=False)
+    assert len(decoded) == 3 and decoded[0].shape == (290, 790, 3)
+
+
+@pytest.mark.episode
+def test_a_clip_of_two_egos_draws_both_fields(tmp_path):
+    metrics, timing = record_episode(EpisodeSpec("intersection-multi-agent-v1",
+                                                 "focal-relative", 1001,
+                                                 env_config={"duration": 2}),
+                                     tmp_path / "two.mp4")
+    assert len(metrics) == 2 and timing["frames"] == metrics[0].steps + 1
