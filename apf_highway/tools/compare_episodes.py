@@ -24,7 +24,8 @@ from apf_highway.compare import load_rows
 from apf_highway.errors import UsageError
 from apf_highway.exports import EPISODE_COLUMNS, csv_text, episode_rows
 
-KEY = ("controller", "env", "density", "params", "seed")
+KEY = ("controller", "env", "density", "params", "seed", "ego")
+"""An ego's row (`ego` 0 where a run predates multi-ego envs)."""
 BEHAVIOUR = ("crashed", "offroad", "sim_time_s", "distance_m", "mean_speed_mps", "min_ttc_s",
              "min_gap_m", "rms_jerk_mps3", "lane_changes")
 
@@ -39,19 +40,22 @@ def without(params: str, keys) -> str:
 
 
 def load(path: Path, as_csv: bool = False) -> dict:
-    """(controller, env, density, params, seed) -> behaviour values, from a store or a CSV;
+    """(controller, env, density, params, seed, ego) -> behaviour values, from a store or a CSV;
     as_csv: a store's rows as its episodes.csv would hold them."""
     if path.is_dir() and not (path / "results.sqlite").is_file():
         raise UsageError(f"{path} holds no results.sqlite")
     if path.is_dir() and not as_csv:
         con = sqlite3.connect(f"file:{path / 'results.sqlite'}?mode=ro", uri=True)
-        rows = con.execute(f"SELECT {', '.join(KEY + BEHAVIOUR)} FROM episodes "
+        have = {r[1] for r in con.execute("PRAGMA table_info(episodes)")}
+        key = [k if k in have else "0" for k in KEY]  # a store from before egos: ego 0
+        rows = con.execute(f"SELECT {', '.join(key + list(BEHAVIOUR))} FROM episodes "
                            "WHERE status = 'ok'").fetchall()
         return {tuple(str(v) for v in r[:len(KEY)]): r[len(KEY):] for r in rows}
     rows = load_rows(path)  # UsageError: a folder without results.sqlite, an unreadable file
     if path.is_dir():
         rows = csv.DictReader(io.StringIO(csv_text(episode_rows(rows), EPISODE_COLUMNS)))
-    return {tuple(r[k] for k in KEY): tuple(r[c] for c in BEHAVIOUR) for r in rows}
+    return {tuple(str(r.get(k) or 0) if k == "ego" else r[k] for k in KEY):
+            tuple(r[c] for c in BEHAVIOUR) for r in rows}
 
 
 def main() -> int:
@@ -72,8 +76,8 @@ def main() -> int:
         return 2
     ignored = args.ignore_param + (["sim.stock"] if args.ignore_sim else [])
     if ignored:
-        old, new = ({(k[0], k[1], k[2], without(k[3], ignored), k[4]): v for k, v in run.items()}
-                    for run in (old, new))
+        old, new = ({(k[0], k[1], k[2], without(k[3], ignored), *k[4:]): v
+                     for k, v in run.items()} for run in (old, new))
     wanted = set(args.controllers.split(",")) if args.controllers else None
     common = [k for k in new if k in old and (wanted is None or k[0] in wanted)]
     differ = [k for k in common if old[k] != new[k]]
