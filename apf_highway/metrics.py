@@ -19,16 +19,15 @@ from apf_highway import score as scoring
 from apf_highway.comfort import Comfort, comfort
 from apf_highway.errors import UsageError
 from apf_highway.lane_frame import to_lane_frame
+from apf_highway.multi_ego import MULTI_EGO_CLASS
 from apf_highway.route import Route
 
 ARRIVAL_CLASSES = ("RoundaboutEnv", "IntersectionEnv", "ExitEnv", "UTurnEnv")
 """Env classes with a destination, where `arrived` means something (exit-v0: the exit taken)."""
 ONCOMING_CLASSES = ("TwoWayEnv",)
 """Env classes with an oncoming lane, where `crashed_head_on` and `overtook` mean something."""
-MULTI_EGO_CLASSES = ("MultiAgentIntersectionEnv",)
-"""Env classes with several controlled cars, where `crashed_between_egos` means something."""
 METRICS_FOR = {"arrived": ARRIVAL_CLASSES, "crashed_head_on": ONCOMING_CLASSES,
-               "overtook": ONCOMING_CLASSES, "crashed_between_egos": MULTI_EGO_CLASSES}
+               "overtook": ONCOMING_CLASSES, "crashed_between_egos": (MULTI_EGO_CLASS,)}
 """Metrics that apply to some envs only -> the env classes (and their subclasses) they apply
 to."""
 
