@@ -139,6 +139,14 @@ PAIRED_METRICS = ("score", "crashed", "crashed_at_fault", "mean_speed_mps", "arr
 """The paired table's metrics unless `metrics=` names others."""
 
 
+def difference_cell(r: dict) -> str:
+    """A paired comparison's cell: the mean difference with its 95 % interval and p (events in
+    percentage points)."""
+    scale, unit = (100, " %") if r["test"] == "exact McNemar" else (1, "")
+    return (f"{scale * r['mean_diff']:+.2f}{unit} [{scale * r['ci_low']:+.2f}, "
+            f"{scale * r['ci_high']:+.2f}], p = {r['p_value']:.2g}")
+
+
 def paired_markdown(compared: list[dict], metrics: tuple[str, ...] = PAIRED_METRICS) -> str:
     """Each controller against the baseline, one row per (controller, env, density, params),
     one column per metric: the mean difference with its 95 % interval and p (and, for events,
@@ -161,9 +169,7 @@ def paired_markdown(compared: list[dict], metrics: tuple[str, ...] = PAIRED_METR
             if r is None:
                 cells.append("–")
                 continue
-            scale, unit = (100, " %") if r["test"] == "exact McNemar" else (1, "")
-            cell = (f"{scale * r['mean_diff']:+.2f}{unit} [{scale * r['ci_low']:+.2f}, "
-                    f"{scale * r['ci_high']:+.2f}], p = {r['p_value']:.2g}")
+            cell = difference_cell(r)
             if r["only_controller"] != "":
                 cell += f" ({r['only_controller']} / {r['only_baseline']})"
             cells.append(cell)
@@ -208,10 +214,7 @@ def twins_markdown(rows: list[dict]) -> str:
                     for a, b in pairs):
                 cells.append("–")
                 continue
-            r = compared_metric(metric, pairs)
-            scale, unit = (100, " %") if r["test"] == "exact McNemar" else (1, "")
-            cells.append(f"{scale * r['mean_diff']:+.2f}{unit} [{scale * r['ci_low']:+.2f}, "
-                         f"{scale * r['ci_high']:+.2f}], p = {r['p_value']:.2g}")
+            cells.append(difference_cell(compared_metric(metric, pairs)))
         out.append(cells)
     if not out:
         raise UsageError("no connected-lane twin and its older id ran the same driver here")
