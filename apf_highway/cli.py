@@ -109,17 +109,18 @@ def cmd_episode(args) -> int:
         metrics, timing = record_episode(spec, Path(args.video), overlay=not args.no_overlay)
     else:
         metrics, timing = run_episode(spec), {}
-    egos = [{**m.to_dict(), **timing} for m in metrics] if isinstance(metrics, list) else None
+    several = isinstance(metrics, list)  # a multi-ego env: one block per ego
+    blocks = [{**m.to_dict(), **timing} for m in (metrics if several else [metrics])]
     head = {"env": spec.env, "controller": spec.controller, "seed": spec.seed,
             "density": spec.density, "params": _params_overrides(args.params, args.set)}
     if args.json:
-        body = {"egos": [_plain(e) for e in egos]} if egos else {**metrics.to_dict(), **timing}
+        body = {"egos": [_plain(b) for b in blocks]} if several else blocks[0]
         print(json.dumps(_plain({**head, **body}), allow_nan=False))
         return 0
     print(f"{spec.controller} on {spec.env}, seed {spec.seed}"
           + (f", density {spec.density:g}" if spec.density else ""))
-    for ego, values in enumerate(egos or [{**metrics.to_dict(), **timing}]):
-        if egos:
+    for ego, values in enumerate(blocks):
+        if several:
             print(f" ego {ego}")
         for key, value in values.items():
             print(f"  {key:24s} {value:.3f}" if isinstance(value, float) else
