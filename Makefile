@@ -10,7 +10,7 @@ OUT    ?= results
 $(BIN)/apf-highway: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[dev,ray]'
+	$(BIN)/pip install --quiet -e '.[dev,ray,tune]'
 	touch $@
 
 # The main job: a small benchmark of every controller and the paper's figures, into results/.

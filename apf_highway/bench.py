@@ -158,25 +158,40 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
 
     Returns the experiment and the run options (workers, backend) found in the file.
     """
-    data: dict = {}
+    data = read_toml(path, "experiment file") if path else {}
     if path:
-        try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except OSError as exc:
-            raise UsageError(f"cannot read experiment file {path}: {exc.strerror}") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise UsageError(f"malformed experiment file {path}: {exc}") from None
-        except RecursionError:  # tomllib recurses once per nesting level
-            raise UsageError(f"malformed experiment file {path}: nested too deep") from None
-        unknown = set(data) - set(EXPERIMENT_KEYS)
-        if unknown:
-            raise UsageError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; valid: "
-                             f"{', '.join(EXPERIMENT_KEYS)}")
-        for table in ("set", "sweep", "env"):
-            if not isinstance(data.get(table, {}), dict):
-                raise UsageError(f"{path}: '{table}' must be a table of parameter = value(s), "
-                                 f'e.g. [{table}] "field.kv" = 0.2')
+        check_experiment_keys(data, path, EXPERIMENT_KEYS)
+    return experiment_from_data(data, path, overrides)
+
+
+def read_toml(path: str | Path, what: str) -> dict:
+    """The tables of a TOML file; UsageError, one line, if it cannot be read or parsed."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as exc:
+        raise UsageError(f"cannot read {what} {path}: {exc.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise UsageError(f"malformed {what} {path}: {exc}") from None
+    except RecursionError:  # tomllib recurses once per nesting level
+        raise UsageError(f"malformed {what} {path}: nested too deep") from None
+
+
+def check_experiment_keys(data: dict, where: str, valid: tuple[str, ...]) -> None:
+    """Refuse keys outside `valid` and a `set`, `sweep` or `env` that is not a table."""
+    unknown = set(data) - set(valid)
+    if unknown:
+        raise UsageError(f"{where}: unknown key(s) {', '.join(sorted(unknown))}; valid: "
+                         f"{', '.join(valid)}")
+    for table in ("set", "sweep", "env"):
+        if not isinstance(data.get(table, {}), dict):
+            raise UsageError(f"{where}: '{table}' must be a table of parameter = value(s), "
+                             f'e.g. [{table}] "field.kv" = 0.2')
+
+
+def experiment_from_data(data: dict, path: str | None, overrides: dict
+                         ) -> tuple[Experiment, dict]:
+    """`load_experiment` on tables already read (`data`, from the file at `path`)."""
     merged = {**data, **{k: v for k, v in overrides.items() if v is not None}}
     exp = Experiment()
     if "envs" in merged:
@@ -294,7 +309,7 @@ def _run_one(item: tuple[tuple, EpisodeSpec]) -> tuple[tuple, object, str | Usag
         return key, None, f"{type(exc).__name__}: {exc}"
 
 
-class _Null:
+class NullStream:
     """A stream that swallows progress output (--quiet)."""
 
     def write(self, _text: str) -> None: ...
@@ -358,17 +373,8 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
     from apf_highway.exports import check_out_dir, write_exports
 
     out = check_out_dir(out)
-    if workers is None:
-        workers = os.cpu_count() or 1
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise UsageError(f"workers {workers!r} must be an integer >= 1")
-    if backend not in ("local", "ray"):
-        raise UsageError(f"backend {backend!r} is unknown; valid: local, ray")
-    if ray_address and backend != "ray":
-        raise UsageError("--ray-address needs --backend ray")
     baseline = check_baseline(exp, baseline)
-    if backend == "ray":
-        check_ray_address(ray_address)
+    workers = check_run_options(workers, backend, ray_address)
     if not quiet and exp.size() > LARGE_EXPERIMENT:
         print(f"apf-highway: building {exp.size()} episodes ...", file=sys.stderr, flush=True)
     specs = list(exp.specs())  # validates every combination before anything is written
@@ -382,21 +388,45 @@ def run_bench(exp: Experiment, out: Path, workers: int | None = None, backend: s
         done = store.done_keys()
         todo = [(k, s) for k, s in specs if k not in done]
         total = len(specs)
-        progress = Progress(len(todo), stream=_Null() if quiet else sys.stderr)
         t0 = time.monotonic()
-        failed = 0
-        runner = _run_ray if backend == "ray" else run_local
-        for key, metrics, error in runner(todo, workers, ray_address):
-            if isinstance(error, UsageError):
-                raise error
-            with signals.held():  # a signal here stops the run once the row is stored
-                store.record(key, metrics, error)
-            failed += error is not None
-            progress.step(error is not None)
+        failed = run_into_store(store, todo, workers, backend, ray_address,
+                                Progress(len(todo), stream=NullStream() if quiet else sys.stderr))
         wall = time.monotonic() - t0
         summary = write_exports(store, out, exp, baseline)
     return {"total": total, "skipped": total - len(todo), "ran": len(todo), "failed": failed,
             "wall_s": wall, "summary": summary}
+
+
+def run_into_store(store: ResultsStore, todo: list, workers: int, backend: str,
+                   ray_address: str | None, progress: Progress) -> int:
+    """Run (key, `EpisodeSpec`) items with the local pool or Ray, each stored as it finishes;
+    the number that failed. A `UsageError` of an episode (bad input) stops the run."""
+    failed = 0
+    runner = _run_ray if backend == "ray" else run_local
+    for key, metrics, error in runner(todo, workers, ray_address):
+        if isinstance(error, UsageError):
+            raise error
+        with signals.held():  # a signal here stops the run once the row is stored
+            store.record(key, metrics, error)
+        failed += error is not None
+        progress.step(error is not None)
+    return failed
+
+
+def check_run_options(workers, backend: str, ray_address: str | None) -> int:
+    """The worker count (default: the cores) once `workers`, `backend` and `ray_address` are
+    checked; UsageError (RunError for a Ray address that does not answer) otherwise."""
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise UsageError(f"workers {workers!r} must be an integer >= 1")
+    if backend not in ("local", "ray"):
+        raise UsageError(f"backend {backend!r} is unknown; valid: local, ray")
+    if ray_address and backend != "ray":
+        raise UsageError("--ray-address needs --backend ray")
+    if backend == "ray":
+        check_ray_address(ray_address)
+    return workers
 
 
 def _worker_init() -> None:

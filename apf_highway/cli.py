@@ -192,6 +192,21 @@ def _sweep_pairs(items: list[str] | None) -> dict[str, str] | None:
     return _pairs(items, "--set", "field.kv=0,0.2") or None
 
 
+def cmd_tune(args) -> int:
+    from apf_highway.tune import load_suite, run_tune
+
+    check_out_dir(args.out)
+    result = run_tune(load_suite(args.suite), args.controller, args.trials, Path(args.out),
+                      base=_params_overrides(args.params, args.set), seed=args.seed,
+                      workers=args.workers, backend=args.backend, ray_address=args.ray_address,
+                      quiet=args.quiet)
+    best = result["best"]
+    print(f"{result['ran']} trials run, {result['finished']} finished in {args.out}"
+          + (f"; best: trial {best[0]}, mean score {best[1]:.4f}; its values in "
+             f"{result['params_file']} (--params)" if best else "; no complete trial"))
+    return 0
+
+
 def cmd_compare(args) -> int:
     from apf_highway.compare import COLUMNS, load_rows, paired_comparisons
     from apf_highway.driver import is_imported_name, known_names
@@ -327,6 +342,24 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--quiet", action="store_true", help="no progress, no table")
     be.add_argument("--out", required=True, help="results folder (resumed when it exists)")
     be.set_defaults(func=cmd_bench)
+
+    tu = sub.add_parser("tune", help="search a shape's parameters for the best driving score",
+                        description="Optuna's TPE over a tuning suite (tuning seeds 0-999): "
+                                    "trials until OUT/study.sqlite holds --trials finished ones "
+                                    "(a rerun resumes), the best values in OUT/params.toml.")
+    tu.add_argument("suite", nargs="?", help="suite TOML (default: the packaged tune_suite.toml)")
+    tu.add_argument("--controller", required=True, help="the shape tuned, e.g. focal-relative")
+    tu.add_argument("--trials", type=int, required=True, help="finished trials the study holds")
+    tu.add_argument("--params", metavar="FILE", help=PARAMS_HELP + " (held fixed)")
+    tu.add_argument("--set", action="append", metavar="KEY=VALUE",
+                    help="a parameter held fixed (repeatable; on top of --params)")
+    tu.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
+    tu.add_argument("--workers", type=int, help="local processes (default: number of cores)")
+    tu.add_argument("--backend", choices=("local", "ray"), default="local")
+    tu.add_argument("--ray-address", help="join this Ray cluster instead of a local instance")
+    tu.add_argument("--quiet", action="store_true", help="no progress lines")
+    tu.add_argument("--out", required=True, help="study folder (resumed when it exists)")
+    tu.set_defaults(func=cmd_tune)
 
     co = sub.add_parser("compare", help="paired comparisons of stored episodes",
                         description="Each controller against a baseline on the seeds both ran "

@@ -21,10 +21,28 @@ import numpy as np
 from apf_highway.errors import UsageError
 
 
+@dataclass(frozen=True)
+class SearchRange:
+    """Where `apf-highway tune` searches a parameter: low <= value <= high, sampled on a log
+    scale when `log` (then low > 0)."""
+
+    low: float
+    high: float
+    log: bool = False
+
+
+FOCAL = ("focal-obstacle", "focal-relative")
+"""The shapes with a focal ellipse (they read d_safe_m, b_m and the K_v polynomial)."""
+
+
 def _p(default: float, lo: float | None = None, hi: float | None = None, *, strict: bool = False,
-       doc: str = "") -> Any:
-    """A numeric parameter with bounds: lo <= value <= hi (lo < value when strict)."""
-    return field(default=default, metadata={"lo": lo, "hi": hi, "strict": strict, "doc": doc})
+       doc: str = "", tune: SearchRange | None = None, shapes: tuple[str, ...] | None = None
+       ) -> Any:
+    """A numeric parameter with bounds: lo <= value <= hi (lo < value when strict). `tune`: its
+    default search range for `apf-highway tune`; `shapes`: the field shapes that read it (None:
+    every driver), so a shape is tuned on its own sizes only."""
+    return field(default=default, metadata={"lo": lo, "hi": hi, "strict": strict, "doc": doc,
+                                            "tune": tune, "shapes": shapes})
 
 
 class _Validated:
@@ -79,13 +97,20 @@ class FieldParams(_Validated):
     """Obstacle field: shape sizes, the focal ellipse's K_v polynomial, footprints and buffer."""
 
     SECTION = "field"
-    k_rep: float = _p(1.0, 0.0, 1e3, strict=True, doc="repulsive gain of U = k_rep (1/eta - 1)^2")
-    rho0_m: float = _p(12.0, 0.0, 1e3, strict=True, doc="circular field radius [m]")
-    centred_a_m: float = _p(20.0, 0.0, 1e3, strict=True, doc="centred ellipse semi-major axis [m]")
-    centred_b_m: float = _p(1.5, 0.0, 1e3, strict=True, doc="centred ellipse semi-minor axis [m]")
-    d_safe_m: float = _p(6.0, 0.0, 1e3, strict=True, doc="focal ellipse: constant part of a [m]")
-    b_m: float = _p(1.5, 0.0, 1e3, strict=True, doc="focal ellipse semi-minor axis [m]")
-    kv: float = _p(0.4, 0.0, 10.0, doc="K_v: scales the speed polynomial of the major axis [-]")
+    k_rep: float = _p(1.0, 0.0, 1e3, strict=True, doc="repulsive gain of U = k_rep (1/eta - 1)^2",
+                       tune=SearchRange(0.3, 3.0, log=True))
+    rho0_m: float = _p(12.0, 0.0, 1e3, strict=True, doc="circular field radius [m]",
+                        tune=SearchRange(6.0, 30.0), shapes=("circular",))
+    centred_a_m: float = _p(20.0, 0.0, 1e3, strict=True, doc="centred ellipse semi-major axis [m]",
+                             tune=SearchRange(8.0, 40.0), shapes=("centred-ellipse",))
+    centred_b_m: float = _p(1.5, 0.0, 1e3, strict=True, doc="centred ellipse semi-minor axis [m]",
+                             tune=SearchRange(1.0, 3.0), shapes=("centred-ellipse",))
+    d_safe_m: float = _p(6.0, 0.0, 1e3, strict=True, doc="focal ellipse: constant part of a [m]",
+                          tune=SearchRange(3.0, 15.0), shapes=FOCAL)
+    b_m: float = _p(1.5, 0.0, 1e3, strict=True, doc="focal ellipse semi-minor axis [m]",
+                     tune=SearchRange(1.0, 3.0), shapes=FOCAL)
+    kv: float = _p(0.4, 0.0, 10.0, doc="K_v: scales the speed polynomial of the major axis [-]",
+                    tune=SearchRange(0.0, 1.5), shapes=FOCAL)
     poly_c1_s: float = _p(2.0, 0.0, 100.0, doc="poly(v) = c1 v + c2 v^2: linear coefficient [s]")
     poly_c2_s2pm: float = _p(0.1, 0.0, 10.0, doc="poly(v): quadratic coefficient [s^2/m]")
     v_fade_mps: float = _p(1.0, 0.0, strict=True,
@@ -93,7 +118,8 @@ class FieldParams(_Validated):
     length_m: float = _p(5.0, 0.0, 100.0, doc="vehicle footprint length (ego and obstacles) [m]")
     width_m: float = _p(2.0, 0.0, 100.0, doc="vehicle footprint width [m]")
     buffer_s_m: float = _p(4.0, 0.0, 1e3, doc="minimum buffer ahead/behind a car, 0 = none [m]")
-    buffer_headway_s: float = _p(0.6, 0.0, 100.0, doc="buffer grows by this time x ego speed [s]")
+    buffer_headway_s: float = _p(0.6, 0.0, 100.0, doc="buffer grows by this time x ego speed [s]",
+                                  tune=SearchRange(0.0, 1.5))
     buffer_d_m: float = _p(1.0, 0.0, 100.0, doc="minimum buffer beside a car, 0 = none [m]")
     eta_min: float = _p(0.05, 0.0, 1.0, strict=True, doc="eta is clamped here (contact) [-]")
 
@@ -127,8 +153,10 @@ class FollowingParams(_Validated):
     far short of a car the ego stops."""
 
     SECTION = "following"
-    v_des_mps: float = _p(30.0, 0.0, 40.0, strict=True, doc="desired speed [m/s]")
-    a_max_mps2: float = _p(3.0, 0.0, 5.0, strict=True, doc="acceleration limit [m/s^2]")
+    v_des_mps: float = _p(30.0, 0.0, 40.0, strict=True, doc="desired speed [m/s]",
+                           tune=SearchRange(15.0, 35.0))
+    a_max_mps2: float = _p(3.0, 0.0, 5.0, strict=True, doc="acceleration limit [m/s^2]",
+                            tune=SearchRange(1.5, 4.0))
     b_max_mps2: float = _p(5.0, 0.0, 5.0, strict=True, doc="braking limit [m/s^2]")
     b_emergency_mps2: float = _p(
         6.0, 0.0, 20.0, strict=True,
@@ -136,7 +164,8 @@ class FollowingParams(_Validated):
             "more than b_max (its braking need or worst-case stop); 6 is highway-env's "
             "IDMVehicle.ACC_MAX, the other cars' own limit, and the range of the ContinuousAction "
             "of highway.controller_config [m/s^2]")
-    k_long: float = _p(2.0, 0.0, 1e3, doc="obstacle braking per unit repulsion intensity [m/s^2]")
+    k_long: float = _p(2.0, 0.0, 1e3, doc="obstacle braking per unit repulsion intensity [m/s^2]",
+                        tune=SearchRange(0.5, 6.0, log=True))
     brake_gap_min_m: float = _p(2.0, 0.0, doc="braking authority stops this short [m]")
     standstill_gap_m: float = _p(
         2.0, 0.0, 50.0, doc="... and this short of a stopped car (no more than brake_gap_min: "
@@ -153,7 +182,8 @@ class FollowingParams(_Validated):
     follow_engage_mps2: float = _p(
         4.5, 0.0, 5.0, doc="worst-case following: the acceleration limit falls from a_max to "
                            "-b_max as the deceleration that stops the ego behind a leader braking "
-                           "at leader_brake rises from this to b_max [m/s^2]")
+                           "at leader_brake rises from this to b_max [m/s^2]",
+        tune=SearchRange(2.5, 4.9))
     corridor_margin_m: float = _p(0.3, 0.0, doc="lateral gap under which a car is 'in path' [m]")
 
     def _check_relations(self) -> None:
@@ -192,8 +222,10 @@ class LaneParams(_Validated):
 
     SECTION = "lanes"
     lane_change: bool = True
-    lane_gain_mps: float = _p(2.0, 0.0, doc="speed gain needed to change lane [m/s]")
-    lane_potential_gain: float = _p(3.0, 0.0, doc="lane cost per unit of potential [m/s]")
+    lane_gain_mps: float = _p(2.0, 0.0, doc="speed gain needed to change lane [m/s]",
+                               tune=SearchRange(0.5, 5.0))
+    lane_potential_gain: float = _p(3.0, 0.0, doc="lane cost per unit of potential [m/s]",
+                                     tune=SearchRange(0.5, 8.0))
     lookahead_m: float = _p(80.0, 0.0, strict=True, doc="free-space horizon per lane [m]")
     free_gap_time_s: float = _p(
         4.0, 0.0, strict=True, doc="a lane's free speed: its leader's speed plus the free gap "
@@ -241,7 +273,8 @@ class GoalLaneParams(_Validated):
     goal_change_time_s: float = _p(
         2.0, 0.0, 60.0, doc="goal lane: the plan spends this long in each lane still to cross, "
                            "at its speed limit, and enters the goal lane where it begins; a "
-                           "change is urgent once the ego is past the plan's point [s]")
+                           "change is urgent once the ego is past the plan's point [s]",
+        tune=SearchRange(1.0, 4.0))
     goal_cooldown_s: float = _p(
         1.0, 0.0, doc="goal lane: min time between urgent changes towards it [s]")
     goal_b_safe_mps2: float = _p(
@@ -312,7 +345,8 @@ class RouteParams(_Validated):
         3.0, 0.0, 10.0, doc="route: a car whose field covers a path sample asks nothing if it "
                             "will have passed it, clear of it, by the time the ego (going on as "
                             "its speed loop drives it) gets there, up to this far ahead in time "
-                            "(step.clear_by_then); 0 = judged where the car is now [s]")
+                            "(step.clear_by_then); 0 = judged where the car is now [s]",
+        tune=SearchRange(1.0, 6.0))
     lateral_accel_max_mps2: float = _p(4.0, 0.0, 20.0, strict=True,
                                        doc="route: a curve's speed keeps v^2 x curvature under "
                                            "this [m/s^2]")
@@ -328,7 +362,7 @@ class ComfortParams(_Validated):
     SECTION = "comfort"
     jerk_max_mps3: float = _p(
         0.0, 0.0, 1e3, doc="the acceleration command changes by at most this; 0 = no limit "
-                           "[m/s^3]")
+                           "[m/s^3]", tune=SearchRange(0.0, 20.0))
     lat_jerk_max_mps3: float = _p(
         0.0, 0.0, 1e3, doc="the steering rate is capped where the bicycle's lateral jerk would "
                            "exceed this at the ego's speed (step.lateral_jerk_rate); 0 = no cap "
@@ -522,6 +556,49 @@ def default_value(dotted: str) -> Any:
     """The default of parameter `section.key`."""
     section, key = split_key(dotted)
     return getattr(getattr(Params(), section), key)
+
+
+def _field_of(dotted: str) -> dataclasses.Field:
+    section, key = split_key(dotted)
+    return next(f for f in dataclasses.fields(type(getattr(Params(), section))) if f.name == key)
+
+
+def search_space(shape: str) -> dict[str, SearchRange]:
+    """The parameters `apf-highway tune` searches for `shape` by default: every parameter with
+    a `tune` range whose `shapes` include it (or that every driver reads), `section.key` ->
+    range."""
+    space = {}
+    for dotted in all_keys():
+        meta = _field_of(dotted).metadata
+        if meta.get("tune") is not None and (meta["shapes"] is None or shape in meta["shapes"]):
+            space[dotted] = meta["tune"]
+    return space
+
+
+def check_search_range(dotted: str, low: Any, high: Any, log: Any = False) -> SearchRange:
+    """A search range given by a user, checked against the parameter: a number, low < high,
+    both inside the parameter's bounds (a strict lower bound excluded), low > 0 on a log scale;
+    UsageError naming the key and what is allowed otherwise."""
+    f = _field_of(dotted)
+    if f.type in (bool, "bool"):
+        raise UsageError(f"search range of {dotted}: it is a switch (true/false), not a number; "
+                         "tune searches numbers only")
+    for value in (low, high):
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
+                value):
+            raise UsageError(f"search range of {dotted}: {value!r} is not a finite number")
+    if not isinstance(log, bool):
+        raise UsageError(f"search range of {dotted}: log = {log!r} must be true or false")
+    lo, hi, strict = f.metadata.get("lo"), f.metadata.get("hi"), f.metadata.get("strict")
+    allowed = _allowed_text(lo, hi, strict)
+    if not low < high:
+        raise UsageError(f"search range of {dotted}: low {low:g} must be below high {high:g}")
+    if (lo is not None and (low <= lo if strict else low < lo)) or (hi is not None and high > hi):
+        raise UsageError(f"search range of {dotted}: [{low:g}, {high:g}] leaves the parameter's "
+                         f"bounds; allowed: {allowed}")
+    if log and low <= 0:
+        raise UsageError(f"search range of {dotted}: a log scale needs low > 0, not {low:g}")
+    return SearchRange(float(low), float(high), log)
 
 
 def differing_overrides(overrides: dict[str, Any]) -> dict[str, Any]:

@@ -142,3 +142,29 @@ def bench_figures(summary: list[dict], rows: list[dict], experiment=None,
     for key in (experiment.sweep if experiment is not None else {}):
         figures[f"sweep_{key.replace('.', '_')}.png"] = sweep_figure(summary, key)
     return figures
+
+
+def tune_figure(trials: list[dict], importances: dict[str, float]):
+    """A tune's study: each trial's mean score with the best so far (failed trials marked at
+    the bottom), and the parameters' importances (once known)."""
+    fig, (ax, imp) = subplots(1, 2, figsize=(11, 4.0), width_ratios=(3, 2))
+    done = [t for t in trials if t["state"] == "complete"]
+    x = [t["trial"] for t in done]
+    y = [t["score"] for t in done]
+    ax.plot(x, y, "o", color="tab:red", label="trial")
+    best = np.maximum.accumulate(y) if y else []
+    ax.step(x, best, where="post", color="k", label="best so far")
+    failed = [t["trial"] for t in trials if t["state"] == "fail"]
+    if failed:
+        ax.plot(failed, [min(y, default=0.0)] * len(failed), "x", color="tab:gray",
+                label="failed")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("mean driving score over the suite")
+    ax.legend(loc="lower right")
+    names = sorted(importances, key=importances.get)
+    imp.barh(names, [importances[n] for n in names], color="tab:blue")
+    imp.set_xlabel("importance (Optuna)")
+    if not names:
+        imp.text(0.5, 0.5, "needs two complete trials", ha="center", transform=imp.transAxes)
+    fig.tight_layout()
+    return fig

@@ -184,7 +184,7 @@ def test_episode_json_is_one_object():
 
 
 def test_help_of_every_subcommand():
-    for sub in ("episode", "bench", "compare", "report", "paper", "video"):
+    for sub in ("episode", "bench", "tune", "compare", "report", "paper", "video"):
         result = run([sub, "--help"])
         assert result.returncode == 0 and "usage" in result.stdout
 
