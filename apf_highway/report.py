@@ -16,12 +16,13 @@ Published tables sit between two comments in a Markdown file:
 KIND is `short` (collisions, at fault, speed, TTC, comfort, arrived where it applies: the table
 `bench` prints), `full` (every summary column: summary.md's), `paired` (each controller
 against `baseline=NAME`, default centred-ellipse), `twins` (each connected-lane twin against
-its older id, `envs.twin_of`, driver by driver on the seeds both ran) or `include` (FOLDER is
+its older id, `envs.twin_of`, driver by driver on the seeds both ran), `include` (FOLDER is
 a Markdown table file another command wrote, e.g. `apf-highway paper`'s paper_metrics.md,
-copied as it is); keys filter the rows: `env=`, `density=`, `controller=` (comma lists) and
-`params=` (`{}`: the defaults), `ego=` (one car of a multi-ego env); `metrics=` (comma list)
-the paired table's metrics. FOLDER is
-relative to the repository root (docs/'s parent for files in docs/ and its folders).
+copied as it is) or `tune` (each FOLDER an `apf-highway tune --out`: its trials.csv, the
+defaults against the best trial, `tune.studies_markdown`); keys filter the rows: `env=`,
+`density=`, `controller=` (comma lists) and `params=` (`{}`: the defaults), `ego=` (one car of
+a multi-ego env); `metrics=` (comma list) the paired table's metrics. FOLDER is relative
+to the repository root (docs/'s parent for files in docs/ and its folders).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ from apf_highway.exports import (
 )
 from apf_highway.metrics import applies
 
-KINDS = ("short", "full", "paired", "twins", "include")
+KINDS = ("short", "full", "paired", "twins", "include", "tune")
 MARKER = re.compile(r"<!-- report (?P<spec>[^>]*?) -->\n(?P<body>.*?)<!-- /report -->", re.S)
 FILTERS = ("env", "density", "controller", "params", "baseline", "metrics", "ego")
 FIGURES = ("collision_speed.png", "speed_vs_safety.png", "compare.png")
@@ -281,8 +282,11 @@ def regenerate(path: Path) -> tuple[str, list[str]]:
 
     def fill(match: re.Match) -> str:
         kind, folders, filters = parse_spec(match["spec"])
-        if kind == "include":
-            body = (root / folders[0]).read_text()
+        if kind in ("include", "tune"):
+            from apf_highway.tune import studies_markdown
+
+            body = ((root / folders[0]).read_text() if kind == "include"
+                    else studies_markdown([root / f for f in folders]))
             if body != match["body"]:
                 changed.append(match["spec"])
             return f"<!-- report {match['spec']} -->\n{body}<!-- /report -->"

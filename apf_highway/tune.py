@@ -51,8 +51,8 @@ TUNING_SEEDS = range(0, 1000)
 DEFAULT_SUITE = "tune_suite.toml"
 """The packaged suite (`apf_highway/scenarios/`), used when no suite file is given."""
 STUDY_NAME = "apf-highway-tune"
-TRIAL_COLUMNS = ("trial", "state", "score", "episodes", "collisions", "at_fault", "arrived",
-                 "wall_s")
+TRIAL_COLUMNS = ("controller", "trial", "state", "score", "episodes", "collisions", "at_fault",
+                 "arrived", "wall_s")
 """trials.csv's first columns; then the mean score of each suite condition, then each searched
 parameter."""
 
@@ -331,9 +331,10 @@ def trial_rows(study) -> list[dict]:
     for t in study.get_trials(deepcopy=False):
         record = attrs.get(f"trial {t.number}", {})
         result = record.get("result", {})
-        rows.append({"trial": t.number, "state": t.state.name.lower(),
+        rows.append({"controller": attrs.get("controller", ""), "trial": t.number,
+                     "state": t.state.name.lower(),
                      "score": t.value if t.value is not None else "",
-                     **{c: result.get(c, "") for c in TRIAL_COLUMNS[3:7]},
+                     **{c: result.get(c, "") for c in TRIAL_COLUMNS[4:8]},
                      "wall_s": round(record.get("wall_s", math.nan), 1),
                      **{f"score {k}": v for k, v in result.get("by_condition", {}).items()},
                      **t.params})
@@ -389,25 +390,26 @@ def params_toml(values: dict, title: str) -> str:
 
 
 def tune_markdown(rows, controller, suite, space, base, best, importances) -> str:
-    """The study in short: budget, the best trial against trial 0 (the defaults), each searched
-    parameter's default, best value, range and importance."""
+    """The study in short (no heading: `report include` copies it into a page): budget, the
+    best trial against trial 0 (the defaults), each searched parameter's default, best value,
+    range and importance."""
     from apf_highway.exports import markdown_table
 
     done = [r for r in rows if r["state"] == "complete"]
     episodes = len(trial_specs(suite, controller, base))
-    lines = [f"# Tuning {controller}", "",
-             f"Suite {suite.name} ({episodes} episodes a trial; {suite.description}); "
+    lines = [f"{controller}: suite {suite.name} ({episodes} episodes a trial; "
+             f"{suite.description}); "
              f"{len(rows)} trials, {len(done)} complete; TPE (Optuna), trial 0 the defaults."
              + (f" Fixed: {', '.join(f'{k} = {v}' for k, v in sorted(base.items()))}."
                 if base else ""), ""]
     if best is None:
-        return "\n".join(lines) + "\nNo complete trial yet.\n"
+        return "\n".join(lines) + "No complete trial yet.\n"
     by_number = {r["trial"]: r for r in rows}
     lines += [markdown_table(["", "trial", "score", "collisions", "at fault", "arrived"], [
         [name, str(r["trial"]), f"{r['score']:.4f}", str(r["collisions"]), str(r["at_fault"]),
          str(r["arrived"])] for name, r in (("defaults", by_number.get(0)),
                                             ("best", by_number[best[0]]))
-        if r and r["state"] == "complete"]), ""]
+        if r and r["state"] == "complete"])]
     best_values = by_number[best[0]]
     lines.append(markdown_table(["parameter", "default", "best", "range", "importance"], [
         [f"`{k}`", f"{default_value(k):g}", f"{best_values[k]:.4g}",
@@ -415,3 +417,36 @@ def tune_markdown(rows, controller, suite, space, base, best, importances) -> st
          f"{importances[k]:.2f}" if k in importances else "-"]
         for k, r in space.items()]))
     return "\n".join(lines)
+
+
+def studies_markdown(folders: list[Path]) -> str:
+    """One row per tune folder (its trials.csv): the shape, its trials, trial 0 (the defaults)
+    against the best trial on the suite (`report tune`)."""
+    from apf_highway.exports import markdown_table
+
+    table = []
+    for folder in folders:
+        path = Path(folder) / "trials.csv"
+        try:
+            with open(path, newline="") as fh:
+                import csv
+
+                trials = list(csv.DictReader(fh))
+        except OSError as exc:
+            raise UsageError(f"cannot read {path}: {exc.strerror}") from None
+        done = [t for t in trials if t["state"] == "complete"]
+        if not done:
+            raise UsageError(f"{path} holds no complete trial")
+        best = max(done, key=lambda t: (float(t["score"]), -int(t["trial"])))
+        first = next((t for t in done if t["trial"] == "0"), None)
+
+        def both(key, first=first, best=best):
+            return f"{first[key]} -> {best[key]}" if first else best[key]
+
+        table.append([best["controller"], f"{len(done)} of {len(trials)}", best["episodes"],
+                      f"{float(first['score']):.4f}" if first else "-",
+                      f"{float(best['score']):.4f}", best["trial"], both("collisions"),
+                      both("at_fault"), both("arrived")])
+    return markdown_table(["controller", "trials complete", "episodes a trial",
+                           "defaults' score", "best score", "best trial",
+                           "collisions (defaults -> best)", "at fault", "arrived"], table)

@@ -21,7 +21,14 @@ from apf_highway.params import (
     load_params_file,
     search_space,
 )
-from apf_highway.tune import _exclusive, condition_name, load_suite, params_toml, trial_specs
+from apf_highway.tune import (
+    _exclusive,
+    condition_name,
+    load_suite,
+    params_toml,
+    studies_markdown,
+    trial_specs,
+)
 
 CLI = [sys.executable, "-m", "apf_highway.cli"]
 TINY_SUITE = """description = "two short episodes"
@@ -178,6 +185,10 @@ def test_a_tune_killed_mid_trial_resumes_with_no_trial_lost_or_repeated(tmp_path
     best = max(expected, key=lambda r: float(r["score"]))
     written = load_params_file(cut / "params.toml")
     assert written["field.kv"] == pytest.approx(float(best["field.kv"]), rel=1e-5)
+    # `report tune` reads the study: trial 0 against the best
+    table = studies_markdown([cut]).splitlines()[2]
+    assert table.startswith("| focal-relative | 4 of 4 | 2 | ")
+    assert f"| {float(best['score']):.4f} | {best['trial']} |" in table
     # a rerun with the same --trials runs nothing; another seed is another study
     assert "0 trials run, 4 finished" in _tune(suite, cut, 4).stdout
     other = _tune(suite, cut, 5, "--seed", "1")
