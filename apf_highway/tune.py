@@ -291,8 +291,11 @@ def _evaluate(suite, controller, values, store, workers, backend, ray_address, s
         return "fail", None, f"invalid parameters: {exc}"
     done = store.done_keys()
     todo = [(k, s) for k, s in specs if k not in done]
-    failed = run_into_store(store, todo, workers, backend, ray_address,
-                            Progress(len(todo), stream=stream))
+    try:
+        failed = run_into_store(store, todo, workers, backend, ray_address,
+                                Progress(len(todo), stream=stream))
+    except UsageError as exc:  # values too extreme for the maths: this trial's, not the input's
+        return "fail", None, f"refused by an episode: {exc}"
     keys = {k for k, _ in specs}
     rows = [r for r in store.rows() if tuple(r[c] for c in KEY_COLUMNS) in keys]
     result = summarise_trial(rows, failed)

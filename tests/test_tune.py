@@ -193,3 +193,19 @@ def test_a_tune_killed_mid_trial_resumes_with_no_trial_lost_or_repeated(tmp_path
     assert "0 trials run, 4 finished" in _tune(suite, cut, 4).stdout
     other = _tune(suite, cut, 5, "--seed", "1")
     assert other.returncode == 2 and "holds a study of another" in other.stderr
+
+
+def test_a_trial_whose_values_break_a_relation_fails_and_the_study_goes_on(tmp_path, capsys):
+    from apf_highway.cli import main
+
+    # d_safe_m >= b_m is a relation of the focal ellipse: every trial here breaks it
+    (tmp_path / "suite.toml").write_text(TINY_SUITE + '[space]\n"field.b_m" = [6.0, 8.0]\n')
+    args = ["tune", str(tmp_path / "suite.toml"), "--controller", "focal-relative", "--trials",
+            "2", "--set", "field.d_safe_m=5.5", "--out", str(tmp_path / "o")]
+    assert main(args) == 0
+    out, err = capsys.readouterr()
+    assert "2 trials run, 2 finished" in out and "no complete trial" in out
+    rows = _trials(tmp_path / "o")
+    assert [r["state"] for r in rows] == ["fail", "fail"]
+    assert err.count("invalid parameters: field.d_safe_m=5.5 < field.b_m=") == 2
+    assert not (tmp_path / "o" / "params.toml").exists()
