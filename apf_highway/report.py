@@ -16,7 +16,8 @@ Published tables sit between two comments in a Markdown file:
 KIND is `short` (collisions, at fault, speed, TTC, comfort, arrived where it applies: the table
 `bench` prints), `full` (every summary column: summary.md's), `paired` (each controller
 against `baseline=NAME`, default centred-ellipse), `twins` (each connected-lane twin against
-its older id, `envs.twin_of`, driver by driver on the seeds both ran), `include` (FOLDER is
+its older id, `envs.twin_of`, driver by driver on the seeds both ran), `settings` (each
+controller run with parameter settings against its own default rows, paired), `include` (FOLDER is
 a Markdown table file another command wrote, e.g. `apf-highway paper`'s paper_metrics.md,
 copied as it is) or `tune` (each FOLDER an `apf-highway tune --out`: its trials.csv, the
 defaults against the best trial, `tune.studies_markdown`); keys filter the rows: `env=`,
@@ -43,7 +44,7 @@ from apf_highway.exports import (
 )
 from apf_highway.metrics import applies
 
-KINDS = ("short", "full", "paired", "twins", "include", "tune")
+KINDS = ("short", "full", "paired", "twins", "settings", "include", "tune")
 MARKER = re.compile(r"<!-- report (?P<spec>[^>]*?) -->\n(?P<body>.*?)<!-- /report -->", re.S)
 FILTERS = ("env", "density", "controller", "params", "baseline", "metrics", "ego")
 FIGURES = ("collision_speed.png", "speed_vs_safety.png", "compare.png")
@@ -225,6 +226,36 @@ def twins_markdown(rows: list[dict]) -> str:
     return markdown_table(header, [c if with_params else c[:4] + c[5:] for c in out])
 
 
+def env_part(params: str) -> str:
+    """The env config (`env.*`) and simulator (`sim.*`) keys of a row's params, as JSON: what
+    a run's episodes share whatever its parameter settings."""
+    import json
+
+    from apf_highway.store import canonical_params
+
+    held = json.loads(params or "{}")
+    return canonical_params({k: v for k, v in held.items() if k.startswith(("env.", "sim."))})
+
+
+def settings_markdown(rows: list[dict], metrics: tuple[str, ...] = PAIRED_METRICS) -> str:
+    """Each controller run with parameter settings (params beyond the env's) against its own
+    rows with the defaults, on the same env, env config, density and seed (e.g. a tuned
+    params.toml against the defaults), as the paired table; one setting per controller."""
+    compared = []
+    for name in sorted({r["controller"] for r in rows}):
+        mine = [r for r in rows if r["controller"] == name]
+        settings = {r["params"] for r in mine if r["params"] != env_part(r["params"])}
+        if len(settings) > 1:
+            raise UsageError(f"{name} ran with {len(settings)} parameter settings here; the "
+                             "settings table takes one a controller")
+        relabelled = [{**r, "params": env_part(r["params"]), "controller": name
+                       if r["params"] != env_part(r["params"]) else "defaults"} for r in mine]
+        compared += paired_comparisons(relabelled, baseline="defaults")
+    if not compared:
+        raise UsageError("no controller ran both with settings and with the defaults here")
+    return paired_markdown(compared, metrics)
+
+
 def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) -> str:
     """One table of `KINDS` from episode rows, after `select`."""
     filters = filters or {}
@@ -237,6 +268,9 @@ def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) ->
         return summary_markdown(summarise(rows))
     if kind == "twins":
         return twins_markdown(rows)
+    if kind == "settings":
+        return settings_markdown(rows, tuple(filters["metrics"].split(",")) if "metrics" in
+                                 filters else PAIRED_METRICS)
     if kind == "paired":
         metrics = tuple(filters["metrics"].split(",")) if "metrics" in filters else (
             PAIRED_METRICS)

@@ -143,6 +143,27 @@ def test_the_twins_table_pairs_a_connected_lane_twin_with_its_older_id_by_seed()
         twins_markdown([r for r in rows if r["env"] == "merge-v1"])
 
 
+def test_the_settings_table_pairs_a_controllers_settings_with_its_defaults_by_seed():
+    from apf_highway.report import settings_markdown
+
+    tuned = '{"env.duration":25,"field.kv":0.7}'
+    rows = [{**_twin_row("roundabout-v0", s, v), "params": '{"env.duration":25}'}
+            for s, v in ((1, 8.0), (2, 9.0), (3, 7.0))]
+    rows += [{**_twin_row("roundabout-v0", s, v), "params": tuned}
+             for s, v in ((1, 9.0), (2, 9.0), (3, 10.0), (5, 1.0))]
+    rows += [{**_twin_row("roundabout-v0", 1, 3.0), "params": "{}"}]  # another env config
+    text = settings_markdown(rows, ("mean_speed_mps",))
+    lines = text.splitlines()
+    assert len(lines) == 3  # one comparison: seeds 1-3 of the 25 s episodes
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert cells[:3] == ["focal-relative", "defaults", "roundabout-v0"]
+    assert cells[-2] == "3" and cells[-1].startswith("+1.33 [")  # (1 + 0 + 3) / 3
+    with pytest.raises(UsageError, match="2 parameter settings"):
+        settings_markdown(rows + [{**rows[-2], "params": '{"field.kv":0.1}'}])
+    with pytest.raises(UsageError, match="no controller ran both"):
+        settings_markdown([r for r in rows if r["params"] == tuned])
+
+
 def test_the_ego_filter_keeps_one_car_of_a_multi_ego_env():
     rows = [{**_twin_row("intersection-multi-agent-v1", 1, 5.0), "ego": e} for e in (0, 1)]
     rows.append(_twin_row("merge-v0", 1, 20.0))  # a single-ego row: no ego column, ego 0
