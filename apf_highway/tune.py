@@ -394,8 +394,8 @@ def params_toml(values: dict, title: str) -> str:
 
 def tune_markdown(rows, controller, suite, space, base, best, importances) -> str:
     """The study in short (no heading: `report include` copies it into a page): budget, the
-    best trial against trial 0 (the defaults), each searched parameter's default, best value,
-    range and importance."""
+    best trial against trial 0 (the defaults), overall and on each suite condition, and each
+    searched parameter's default, best value, range and importance."""
     from apf_highway.exports import markdown_table
 
     done = [r for r in rows if r["state"] == "complete"]
@@ -408,11 +408,14 @@ def tune_markdown(rows, controller, suite, space, base, best, importances) -> st
     if best is None:
         return "\n".join(lines) + "No complete trial yet.\n"
     by_number = {r["trial"]: r for r in rows}
-    lines += [markdown_table(["", "trial", "score", "collisions", "at fault", "arrived"], [
-        [name, str(r["trial"]), f"{r['score']:.4f}", str(r["collisions"]), str(r["at_fault"]),
-         str(r["arrived"])] for name, r in (("defaults", by_number.get(0)),
-                                            ("best", by_number[best[0]]))
-        if r and r["state"] == "complete"])]
+    conditions = [c for c in by_number[best[0]] if c.startswith("score ")]
+    lines += [markdown_table(
+        ["", "trial", "score", *(c.removeprefix("score ") for c in conditions), "collisions",
+         "at fault", "arrived"],
+        [[name, str(r["trial"]), f"{r['score']:.4f}", *(f"{r[c]:.3f}" for c in conditions),
+          str(r["collisions"]), str(r["at_fault"]), str(r["arrived"])]
+         for name, r in (("defaults", by_number.get(0)), ("best", by_number[best[0]]))
+         if r and r["state"] == "complete"])]
     best_values = by_number[best[0]]
     lines.append(markdown_table(["parameter", "default", "best", "range", "importance"], [
         [f"`{k}`", f"{default_value(k):g}", f"{best_values[k]:.4g}",
