@@ -226,15 +226,16 @@ def twins_markdown(rows: list[dict]) -> str:
     return markdown_table(header, [c if with_params else c[:4] + c[5:] for c in out])
 
 
-def env_part(params: str) -> str:
-    """The env config (`env.*`) and simulator (`sim.*`) keys of a row's params, as JSON: what
-    a run's episodes share whatever its parameter settings."""
+def split_params(params: str) -> tuple[str, str]:
+    """A row's params as JSON (env config `env.*` and simulator `sim.*` keys, the parameter
+    settings): what a run's episodes share whatever their settings, and the settings."""
     import json
 
     from apf_highway.store import canonical_params
 
     held = json.loads(params or "{}")
-    return canonical_params({k: v for k, v in held.items() if k.startswith(("env.", "sim."))})
+    env = {k: v for k, v in held.items() if k.startswith(("env.", "sim."))}
+    return canonical_params(env), canonical_params({k: held[k] for k in held.keys() - env})
 
 
 def settings_markdown(rows: list[dict], metrics: tuple[str, ...] = PAIRED_METRICS) -> str:
@@ -244,12 +245,13 @@ def settings_markdown(rows: list[dict], metrics: tuple[str, ...] = PAIRED_METRIC
     compared = []
     for name in sorted({r["controller"] for r in rows}):
         mine = [r for r in rows if r["controller"] == name]
-        settings = {r["params"] for r in mine if r["params"] != env_part(r["params"])}
+        parts = [split_params(r["params"]) for r in mine]
+        settings = {setting for _, setting in parts} - {"{}"}
         if len(settings) > 1:
             raise UsageError(f"{name} ran with {len(settings)} parameter settings here; the "
                              "settings table takes one a controller")
-        relabelled = [{**r, "params": env_part(r["params"]), "controller": name
-                       if r["params"] != env_part(r["params"]) else "defaults"} for r in mine]
+        relabelled = [{**r, "params": env, "controller": name if setting != "{}" else
+                       "defaults"} for r, (env, setting) in zip(mine, parts, strict=True)]
         compared += paired_comparisons(relabelled, baseline="defaults")
     if not compared:
         raise UsageError("no controller ran both with settings and with the defaults here")

@@ -44,7 +44,7 @@ from apf_highway.params import (
 )
 from apf_highway.store import KEY_COLUMNS, ResultsStore
 
-SUITE_KEYS = ("description", "part", "space")
+SUITE_KEYS = ("description", "part", "space", "no_more_collisions")
 PART_KEYS = ("envs", "seeds", "densities", "env", "description")
 TUNING_SEEDS = range(0, 1000)
 """Seeds a suite may use; 1000 and above are the evaluation seeds, never tuned on."""
@@ -52,7 +52,7 @@ DEFAULT_SUITE = "tune_suite.toml"
 """The packaged suite (`apf_highway/scenarios/`), used when no suite file is given."""
 STUDY_NAME = "apf-highway-tune"
 TRIAL_COLUMNS = ("controller", "trial", "state", "score", "episodes", "collisions", "at_fault",
-                 "arrived", "wall_s")
+                 "arrived", "wall_s", "feasible")
 """trials.csv's first columns; then the mean score of each suite condition, then each searched
 parameter."""
 
@@ -66,12 +66,17 @@ class Suite:
     space: dict[str, SearchRange] | None = None
     description: str = ""
     name: str = DEFAULT_SUITE
+    no_more_collisions: bool = False
+    """A trial is feasible only with no more collisions (of any kind) than trial 0, the
+    defaults; the best trial is the best feasible one (Optuna's constrained TPE)."""
 
     def fingerprint(self) -> str:
-        """What makes two suites the same: every part's experiment (without its seeds' order)
-        and the declared space."""
+        """What makes two suites the same: every part's experiment (without its seeds' order),
+        the declared space and the constraint."""
         return json.dumps({"parts": [[p.fingerprint(), sorted(p.seeds)] for p in self.parts],
-                           "space": _space_json(self.space)}, sort_keys=True)
+                           "space": _space_json(self.space),
+                           **({"no_more_collisions": True} if self.no_more_collisions else {})},
+                          sort_keys=True)
 
 
 def _space_json(space: dict[str, SearchRange] | None):
@@ -111,7 +116,11 @@ def load_suite(path: str | Path | None) -> Suite:
                              "seeds 0-999 (1000-1099 are the evaluation seeds)")
         parts.append(replace(exp, controllers=()))
     space = _read_space(data["space"], path) if "space" in data else None
-    return Suite(tuple(parts), space, str(data.get("description", "")), Path(path).name)
+    constrained = data.get("no_more_collisions", False)
+    if not isinstance(constrained, bool):
+        raise UsageError(f"{path}: no_more_collisions = {constrained!r} must be true or false")
+    return Suite(tuple(parts), space, str(data.get("description", "")), Path(path).name,
+                 constrained)
 
 
 def _read_space(table, path) -> dict[str, SearchRange]:
@@ -222,6 +231,7 @@ def run_tune(suite: Suite, controller: str, trials: int, out: Path, *, base: dic
         if held is None:
             study.set_user_attr("identity", identity)
             study.set_user_attr("controller", controller)
+            study.set_user_attr("no_more_collisions", suite.no_more_collisions)
             study.enqueue_trial(_defaults_in(space))
         distributions = {k: optuna.distributions.FloatDistribution(r.low, r.high, log=r.log)
                          for k, r in space.items()}
@@ -234,12 +244,13 @@ def run_tune(suite: Suite, controller: str, trials: int, out: Path, *, base: dic
             if not running and finished >= trials:
                 break
             if running:  # cut short by an earlier run: finish it with its own values
-                number, values = running[0].number, running[0].params
+                # (FrozenTrial keeps its storage id private; Trial is how a constraint is set)
+                trial = optuna.trial.Trial(study, running[0]._trial_id)
             else:
                 study.sampler = optuna.samplers.TPESampler(seed=seed + len(states),
                                                            multivariate=True)
-                asked = study.ask(distributions)
-                number, values = asked.number, asked.params
+                trial = study.ask(distributions)
+            number, values = trial.number, trial.params
             started = time.monotonic()
             state, result, reason = _evaluate(suite, controller, {**base, **values}, store,
                                               workers, backend, ray_address, stream)
@@ -248,6 +259,8 @@ def run_tune(suite: Suite, controller: str, trials: int, out: Path, *, base: dic
                 study.set_user_attr(f"trial {number}", {
                     "wall_s": wall, "reason": reason,
                     "result": result.__dict__ if result is not None else {}})
+                if suite.no_more_collisions and state == "complete":  # TPE reads it
+                    trial.set_constraint("collisions", collision_excess(study, number))
                 study.tell(number, result.score if state == "complete" else None,
                            state=(optuna.trial.TrialState.COMPLETE if state == "complete"
                                   else optuna.trial.TrialState.FAIL))
@@ -258,6 +271,9 @@ def run_tune(suite: Suite, controller: str, trials: int, out: Path, *, base: dic
             best = _best(study)
             print(f"trial {number}: {state}"
                   + (f", score {result.score:.4f}" if state == "complete" else f" ({reason})")
+                  + ("" if state != "complete" or _feasible(study, number) else
+                     f" (not feasible: {collision_excess(study, number):g} collisions more "
+                     "than the defaults)")
                   + (f"; best {best[1]:.4f} (trial {best[0]})" if best else "")
                   + f"; {wall:.0f} s; {left} to go, about {left * rate / 60:.0f} min",
                   file=stream, flush=True)
@@ -305,8 +321,27 @@ def _evaluate(suite, controller, values, store, workers, backend, ray_address, s
     return "complete", result, None
 
 
+def collision_excess(study, number: int) -> float:
+    """The collisions of trial `number` beyond trial 0's (the defaults); 0 before trial 0 is
+    known, infinite for a trial without episodes."""
+    attrs = study.user_attrs
+    first = attrs.get("trial 0", {}).get("result", {}).get("collisions")
+    mine = attrs.get(f"trial {number}", {}).get("result", {}).get("collisions")
+    if first is None:
+        return 0.0
+    return math.inf if mine is None else float(mine - first)
+
+
+def _feasible(study, number: int) -> bool:
+    return (not study.user_attrs.get("no_more_collisions")) or collision_excess(
+        study, number) <= 0
+
+
 def _best(study) -> tuple[int, float] | None:
-    done = [t for t in study.get_trials(deepcopy=False) if t.value is not None]
+    """(number, score) of the best complete trial (the best feasible one where the suite
+    constrains collisions), None before there is one."""
+    done = [t for t in study.get_trials(deepcopy=False)
+            if t.value is not None and _feasible(study, t.number)]
     if not done:
         return None
     top = max(done, key=lambda t: (t.value, -t.number))
@@ -339,6 +374,7 @@ def trial_rows(study) -> list[dict]:
                      "score": t.value if t.value is not None else "",
                      **{c: result.get(c, "") for c in TRIAL_COLUMNS[4:8]},
                      "wall_s": round(record.get("wall_s", math.nan), 1),
+                     "feasible": int(t.value is not None and _feasible(study, t.number)),
                      **{f"score {k}": v for k, v in result.get("by_condition", {}).items()},
                      **t.params})
     return rows
@@ -402,7 +438,9 @@ def tune_markdown(rows, controller, suite, space, base, best, importances) -> st
     episodes = len(trial_specs(suite, controller, base))
     lines = [f"{controller}: suite {suite.name} ({episodes} episodes a trial; "
              f"{suite.description}); "
-             f"{len(rows)} trials, {len(done)} complete; TPE (Optuna), trial 0 the defaults."
+             f"{len(rows)} trials, {len(done)} complete; TPE (Optuna), trial 0 the defaults"
+             + ("; a trial with more collisions than the defaults is not feasible."
+                if suite.no_more_collisions else ".")
              + (f" Fixed: {', '.join(f'{k} = {v}' for k, v in sorted(base.items()))}."
                 if base else ""), ""]
     if best is None:
@@ -443,7 +481,8 @@ def studies_markdown(folders: list[Path]) -> str:
         done = [t for t in trials if t["state"] == "complete"]
         if not done:
             raise UsageError(f"{path} holds no complete trial")
-        best = max(done, key=lambda t: (float(t["score"]), -int(t["trial"])))
+        feasible = [t for t in done if t.get("feasible", "1") == "1"] or done
+        best = max(feasible, key=lambda t: (float(t["score"]), -int(t["trial"])))
         first = next((t for t in done if t["trial"] == "0"), None)
 
         def both(key, first=first, best=best):

@@ -32,6 +32,7 @@ from apf_highway.tune import (
 
 CLI = [sys.executable, "-m", "apf_highway.cli"]
 TINY_SUITE = """description = "two short episodes"
+no_more_collisions = true
 [[part]]
 envs = ["highway-fast-v0"]
 seeds = "0:2"
@@ -94,6 +95,8 @@ def test_the_packaged_suite_spans_the_driving_envs_on_tuning_seeds_only():
     (TINY_SUITE + '[space]\n"field.kvv" = [0.0, 1.0]\n', "did you mean field.kv"),
     (TINY_SUITE + '[space]\n"field.kv" = [0.0, 20.0]\n', "leaves the parameter's bounds"),
     (TINY_SUITE + '[space]\n"field.kv" = [0.0, 1.0, "lin"]\n', "[low, high, \"log\"]"),
+    ('no_more_collisions = "yes"\n' + TINY_SUITE.replace("no_more_collisions = true\n", ""),
+     "must be true or false"),
 ])
 def test_a_bad_suite_is_refused_with_one_line(tmp_path, text, message):
     path = tmp_path / "suite.toml"
@@ -185,6 +188,12 @@ def test_a_tune_killed_mid_trial_resumes_with_no_trial_lost_or_repeated(tmp_path
     best = max(expected, key=lambda r: float(r["score"]))
     written = load_params_file(cut / "params.toml")
     assert written["field.kv"] == pytest.approx(float(best["field.kv"]), rel=1e-5)
+    # each complete trial carries its constraint, which Optuna's TPE reads
+    import optuna
+
+    study = optuna.load_study(study_name="apf-highway-tune",
+                              storage=f"sqlite:///{cut / 'study.sqlite'}")
+    assert all(set(t.constraints) == {"collisions"} for t in study.trials)
     # `report tune` reads the study: trial 0 against the best
     table = studies_markdown([cut]).splitlines()[2]
     assert table.startswith("| focal-relative | 4 of 4 | 2 | ")
@@ -209,3 +218,22 @@ def test_a_trial_whose_values_break_a_relation_fails_and_the_study_goes_on(tmp_p
     assert [r["state"] for r in rows] == ["fail", "fail"]
     assert err.count("invalid parameters: field.d_safe_m=5.5 < field.b_m=") == 2
     assert not (tmp_path / "o" / "params.toml").exists()
+
+
+def test_with_no_more_collisions_the_best_trial_is_the_best_feasible_one():
+    import optuna
+    from optuna.distributions import FloatDistribution
+
+    from apf_highway.tune import _best, trial_rows
+
+    study = optuna.create_study(direction="maximize")
+    study.set_user_attr("no_more_collisions", True)
+    for number, (value, collisions) in enumerate(((0.5, 1), (0.9, 2), (0.7, 1))):
+        study.set_user_attr(f"trial {number}", {"result": {"collisions": collisions}})
+        study.add_trial(optuna.trial.create_trial(
+            value=value, params={"field.kv": 0.1 * number},
+            distributions={"field.kv": FloatDistribution(0.0, 1.0)}))
+    assert _best(study) == (2, 0.7)  # trial 1 scores more with a collision more
+    assert [r["feasible"] for r in trial_rows(study)] == [1, 0, 1]
+    study.set_user_attr("no_more_collisions", False)
+    assert _best(study) == (1, 0.9)
