@@ -13,7 +13,6 @@ import os
 import signal
 import sys
 import time
-import tomllib
 from collections import Counter
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -26,6 +25,7 @@ from apf_highway.episode import CONTROLLERS, EpisodeSpec, run_episode
 from apf_highway.errors import RunError, UsageError
 from apf_highway.params import Params, differing_overrides, normalise_overrides, split_key
 from apf_highway.store import ResultsStore, canonical_params
+from apf_highway.tomlfile import read_toml
 
 EXPERIMENT_KEYS = ("envs", "controllers", "seeds", "densities", "params", "set", "sweep", "env",
                    "workers", "backend", "baseline", "stock_sim", "description")
@@ -162,19 +162,6 @@ def load_experiment(path: str | None, overrides: dict) -> tuple[Experiment, dict
     if path:
         check_experiment_keys(data, path, EXPERIMENT_KEYS)
     return experiment_from_data(data, path, overrides)
-
-
-def read_toml(path: str | Path, what: str) -> dict:
-    """The tables of a TOML file; UsageError, one line, if it cannot be read or parsed."""
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except OSError as exc:
-        raise UsageError(f"cannot read {what} {path}: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise UsageError(f"malformed {what} {path}: {exc}") from None
-    except RecursionError:  # tomllib recurses once per nesting level
-        raise UsageError(f"malformed {what} {path}: nested too deep") from None
 
 
 def check_experiment_keys(data: dict, where: str, valid: tuple[str, ...]) -> None:

@@ -8,7 +8,6 @@ and writes fig2.png ... fig6.png, kv_sweep.png, paper_metrics.csv and paper_metr
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from importlib import resources
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from apf_highway.exports import atomic_save_figure, atomic_write_text, csv_text,
 from apf_highway.fields import SHAPES
 from apf_highway.params import FieldParams
 from apf_highway.pointrobot import Obstacle, Robot, path_metrics, simulate
+from apf_highway.tomlfile import read_toml
 
 DEFAULT_SCENARIOS = "paper.toml"
 """The paper's scenes, shipped in the package (`apf_highway/scenarios/`)."""
@@ -29,18 +29,11 @@ METRIC_COLUMNS = ("figure", "variant", "shape", "kv", "reached_goal", "collided"
 
 def load_scenarios(path: Path | None = None) -> dict:
     """A scenario file as a dict: `path`, or the packaged scenes when None."""
-    try:
-        if path is None:
-            text = resources.files("apf_highway").joinpath("scenarios", DEFAULT_SCENARIOS)
-            return tomllib.loads(text.read_text(encoding="utf-8"))
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except OSError as exc:
-        raise UsageError(f"cannot read scenario file {path}: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise UsageError(f"malformed scenario file {path}: {exc}") from None
-    except RecursionError:  # tomllib recurses once per nesting level
-        raise UsageError(f"malformed scenario file {path}: nested too deep") from None
+    if path is None:
+        with resources.as_file(resources.files("apf_highway").joinpath(
+                "scenarios", DEFAULT_SCENARIOS)) as packaged:
+            return read_toml(packaged, "scenario file")
+    return read_toml(path, "scenario file")
 
 
 MAX_STEPS = 1_000_000

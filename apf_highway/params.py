@@ -613,15 +613,9 @@ def load_params_file(path) -> dict[str, Any]:
     lines (`following.a_max_mps2 = 2.3`, or the same keys under `[following]`), one value per
     key, each checked as `--set` checks it. UsageError, one line, for a file that cannot be
     read or parsed, an unknown key or a bad value."""
-    import tomllib
+    from apf_highway.tomlfile import read_toml
 
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except OSError as exc:
-        raise UsageError(f"cannot read params file {path}: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError, RecursionError) as exc:
-        raise UsageError(f"malformed params file {path}: {exc}") from None
+    data = read_toml(path, "params file")
     values: dict[str, Any] = {}
     for head, value in data.items():
         items = value.items() if isinstance(value, dict) else [(None, value)]

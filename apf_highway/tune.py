@@ -30,7 +30,6 @@ from apf_highway.bench import (
     check_experiment_keys,
     check_run_options,
     experiment_from_data,
-    read_toml,
     run_into_store,
 )
 from apf_highway.errors import RunError, UsageError
@@ -43,6 +42,7 @@ from apf_highway.params import (
     split_key,
 )
 from apf_highway.store import KEY_COLUMNS, ResultsStore
+from apf_highway.tomlfile import read_toml
 
 SUITE_KEYS = ("description", "part", "space", "no_more_collisions")
 PART_KEYS = ("envs", "seeds", "densities", "env", "description")
