@@ -8,7 +8,9 @@ beside the parameters in `params`, each shape on its own sizes). The study lives
 a trial cut short (Ctrl-C, kill -9) is finished with its own parameters and the episodes it had
 already run, so no trial is lost or repeated. The sampler is reseeded from `--seed` and the
 trial's number before each trial, so an interrupted tune asks the same trials as one that
-ran through. Trial 0 is the defaults. After each trial: `trials.csv`, `params.toml` (the best
+ran through. Trial 0 is the defaults; with `no_more_collisions` a trial with more collisions
+than trial 0 is not feasible (Optuna's constrained TPE), and the best trial is the best
+feasible one. After each trial: `trials.csv`, `params.toml` (the best
 trial's values, for `--params`), `tune.md` and `trials.png`.
 """
 
@@ -93,10 +95,7 @@ def load_suite(path: str | Path | None) -> Suite:
                 "scenarios", DEFAULT_SUITE)) as packaged:
             return replace(load_suite(packaged), name=DEFAULT_SUITE)
     data = read_toml(path, "tuning suite")
-    unknown = set(data) - set(SUITE_KEYS)
-    if unknown:
-        raise UsageError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; valid: "
-                         f"{', '.join(SUITE_KEYS)}")
+    check_experiment_keys(data, str(path), SUITE_KEYS)
     parts_data = data.get("part")
     if not isinstance(parts_data, list) or not parts_data or not all(
             isinstance(p, dict) for p in parts_data):
@@ -109,6 +108,7 @@ def load_suite(path: str | Path | None) -> Suite:
         for key in ("envs", "seeds"):
             if key not in part:
                 raise UsageError(f"{where} names no {key}")
+        # checked as an experiment of one shape; each trial puts the tuned one in its place
         exp, _ = experiment_from_data({**part, "controllers": ["focal-relative"]}, str(path), {})
         outside = [s for s in exp.seeds if s not in TUNING_SEEDS]
         if outside:
@@ -237,17 +237,16 @@ def run_tune(suite: Suite, controller: str, trials: int, out: Path, *, base: dic
                          for k, r in space.items()}
         ran, t0 = 0, time.monotonic()
         while True:
-            states = [t.state for t in study.get_trials(deepcopy=False)]
-            finished = sum(s.is_finished() for s in states)
-            running = [t for t in study.get_trials(deepcopy=False)
-                       if t.state == optuna.trial.TrialState.RUNNING]
+            held_trials = study.get_trials(deepcopy=False)
+            finished = sum(t.state.is_finished() for t in held_trials)
+            running = [t for t in held_trials if t.state == optuna.trial.TrialState.RUNNING]
             if not running and finished >= trials:
                 break
             if running:  # cut short by an earlier run: finish it with its own values
                 # (FrozenTrial keeps its storage id private; Trial is how a constraint is set)
                 trial = optuna.trial.Trial(study, running[0]._trial_id)
             else:
-                study.sampler = optuna.samplers.TPESampler(seed=seed + len(states),
+                study.sampler = optuna.samplers.TPESampler(seed=seed + len(held_trials),
                                                            multivariate=True)
                 trial = study.ask(distributions)
             number, values = trial.number, trial.params
