@@ -59,8 +59,7 @@ class _Validated:
             allowed = _allowed_text(lo, hi, strict)
             if not math.isfinite(value):
                 raise UsageError(f"{where} is not finite; allowed: {allowed}")
-            too_low = lo is not None and (value <= lo if strict else value < lo)
-            if too_low or (hi is not None and value > hi):
+            if _outside(value, lo, hi, strict):
                 raise UsageError(f"{where} is out of range; allowed: {allowed}")
         self._check_relations()
 
@@ -81,6 +80,12 @@ class _Validated:
         """`record[0]`: the record a compiled function takes as its fp, rp or cp argument (where
         `cp.v_des_mps` reads as here; in Python, index it: `values["v_des_mps"]`)."""
         return self.record[0]
+
+
+def _outside(value: float, lo: float | None, hi: float | None, strict: bool) -> bool:
+    """Whether `value` leaves the bounds lo <= value <= hi (lo < value when strict)."""
+    return (lo is not None and (value <= lo if strict else value < lo)) or (
+        hi is not None and value > hi)
 
 
 def _allowed_text(lo: float | None, hi: float | None, strict: bool) -> str:
@@ -593,7 +598,7 @@ def check_search_range(dotted: str, low: Any, high: Any, log: Any = False) -> Se
     allowed = _allowed_text(lo, hi, strict)
     if not low < high:
         raise UsageError(f"search range of {dotted}: low {low:g} must be below high {high:g}")
-    if (lo is not None and (low <= lo if strict else low < lo)) or (hi is not None and high > hi):
+    if _outside(low, lo, hi, strict) or _outside(high, lo, hi, strict):
         raise UsageError(f"search range of {dotted}: [{low:g}, {high:g}] leaves the parameter's "
                          f"bounds; allowed: {allowed}")
     if log and low <= 0:

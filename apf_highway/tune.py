@@ -17,6 +17,7 @@ trial's values, for `--params`), `tune.md` and `trials.png`.
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import math
 import sys
@@ -472,8 +473,6 @@ def studies_markdown(folders: list[Path]) -> str:
         path = Path(folder) / "trials.csv"
         try:
             with open(path, newline="") as fh:
-                import csv
-
                 trials = list(csv.DictReader(fh))
         except OSError as exc:
             raise UsageError(f"cannot read {path}: {exc.strerror}") from None
