@@ -67,7 +67,8 @@ def drive(env, driver, obs, on_frame: Callable | None = None
     several = isinstance(driver, multi_ego.MultiEgo)
     views = driver.views if several else [core]  # the env as each ego sees it
     recorders = [MetricsRecorder(1.0 / view.config["policy_frequency"], route.plan(view),
-                                 route.arrival_test(view)) for view in views]
+                                 route.arrival_test(view), route.off_route_roads(view))
+                 for view in views]
     if on_frame:
         on_frame(env, driver)
     done = False

@@ -105,11 +105,15 @@ class MetricsRecorder:
     """Accumulates per-step quantities of the ego; `result()` summarises them."""
 
     def __init__(self, dt_s: float, route: Route | None = None,
-                 has_arrived: Callable | None = None) -> None:
+                 has_arrived: Callable | None = None,
+                 off_route: frozenset[tuple[str, str]] = frozenset()) -> None:
         """dt_s: the step [s]; route: the ego's (`route.plan`), None for an env without a
-        destination; has_arrived: the env's own arrival test of a vehicle, where it has one."""
+        destination; has_arrived: the env's own arrival test of a vehicle, where it has one;
+        off_route: roads (from, to) off the ego's way without a route (`route.off_route_roads`:
+        exit-v0's highway past the exit), where driving is no progress."""
         self.dt = dt_s
-        self.route, self.has_arrived = route, has_arrived
+        self.route, self.has_arrived, self.off_route = route, has_arrived, off_route
+        self.on_way: list[bool] = []  # at each step: not on an off-route road
         self.arrived = False
         self.route_start_m = self.route_max_m = None
         self.crashed = self.offroad = False
@@ -155,6 +159,7 @@ class MetricsRecorder:
         s_ego, _ = lane.local_coordinates(ego.position)
         heading_err = ego.heading - lane.heading_at(s_ego)
         self.speeds.append(float(ego.speed * np.cos(heading_err)))
+        self.on_way.append(tuple(ego.lane_index[:2]) not in self.off_route)
         self._neighbours(core, ego, lane, s_ego, limit)
         index = ego.lane_index
         if self.last_lane is not None and index[:2] == self.last_lane[:2] \
@@ -243,11 +248,11 @@ class MetricsRecorder:
         accel = np.diff(speeds) / self.dt
         jerk = np.diff(accel) / self.dt
         duration = len(self.speeds) * self.dt
-        # without a destination nothing can be reached (arrived 0) and the route is straight
-        # on: its progress is the distance driven
+        # without a route the ego's way is its lanes: its progress is the distance driven,
+        # but none on a road off its way (exit-v0's highway past the exit)
         on_route = self.route is not None and self.route_start_m is not None
         progress = float(self.route_max_m - self.route_start_m) if on_route else float(
-            speeds.sum() * self.dt)
+            speeds[np.array(self.on_way, dtype=bool)].sum() * self.dt) if self.speeds else 0.0
         cap = float(self.route.end_s_m - self.route_start_m) if on_route else np.inf
         limit_progress = float(min(self.limit_s, cap))
         pace_progress = float(min(np.mean(self.pace) * duration, cap)) if self.pace else 0.0

@@ -21,10 +21,29 @@ def subplots(*args, figsize: tuple[float, float], **kwargs):
     return fig, fig.subplots(*args, **kwargs)
 
 
+LABEL_SETTINGS = 3
+"""At most this many parameter settings are written out in a row's label; more are summarised."""
+
+
+def params_label(params: str) -> str:
+    """A row's `params` JSON for a label: each key's last part and its value to 3 significant
+    digits; beyond `LABEL_SETTINGS` keys, the first two, the number left out and a short digest
+    that tells two settings apart (a tuned params file sets a dozen keys)."""
+    import hashlib
+
+    held = json.loads(params or "{}")
+    items = [f"{key.rsplit('.', 1)[-1]}={value:.3g}" if isinstance(value, float)
+             else f"{key.rsplit('.', 1)[-1]}={value}" for key, value in sorted(held.items())]
+    if len(items) <= LABEL_SETTINGS:
+        return ", ".join(items)
+    digest = hashlib.sha1(params.encode()).hexdigest()[:6]
+    return f"{', '.join(items[:2])} +{len(items) - 2} more [{digest}]"
+
+
 def _label(s: dict) -> str:
     parts = [s["controller"], s["env"].replace("-v0", ""), f"d={s['density']:g}"]
     if s["params"] not in ("{}", ""):
-        parts.append(s["params"].strip("{}").replace('"', ""))
+        parts.append(params_label(s["params"]))
     return " ".join(parts)
 
 

@@ -63,6 +63,22 @@ def goal_lane(core) -> tuple | None:
     return None
 
 
+def off_route_roads(core) -> frozenset[tuple[str, str]]:
+    """The roads an ego driving its lanes towards `goal_lane` leaves its way on: those leaving
+    the goal lane's end node that do not continue it (exit-v0: ("2", "3"), the highway past
+    the exit), where the score counts no progress (nuPlan's progress is along the expert's
+    route). Empty without a goal lane."""
+    goal = goal_lane(core)
+    if goal is None:
+        return frozenset()
+    network = core.road.network
+    lane = network.get_lane(goal)
+    end = lane.position(lane.length, 0.0)
+    return frozenset((goal[1], to) for to, lanes in network.graph[goal[1]].items()
+                     if all(np.linalg.norm(nxt.position(0.0, 0.0) - end) > JOIN_TOLERANCE_M
+                            for nxt in lanes))
+
+
 def arrival_test(core):
     """The env's own test that its ego has arrived, as a function of a vehicle, or None:
     intersection-v0's `has_arrived(vehicle)`; exit-v0's `_is_success()` (it reads the env's

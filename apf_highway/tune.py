@@ -1,5 +1,6 @@
 """`apf-highway tune`: a shape's parameters searched with Optuna's TPE for the best mean driving
-score over a tuning suite.
+score over a tuning suite: the mean of its conditions' (env and density) mean scores, so each
+condition weighs the same however many seeds it runs.
 
 A suite is a TOML of `[[part]]` experiments (envs, seeds, densities, `[part.env]`) on tuning
 seeds only (0-999), with an optional `[space]` of search ranges (default: the ranges declared
@@ -158,7 +159,8 @@ def trial_specs(suite: Suite, controller: str, values: dict) -> list:
 
 @dataclass
 class TrialResult:
-    """One trial's episodes, summed up: `score` the mean over every episode (and ego)."""
+    """One trial's episodes, summed up: `score` the mean of the conditions' mean scores (each
+over its episodes and egos)."""
 
     score: float
     episodes: int
@@ -176,13 +178,13 @@ def summarise_trial(rows: list[dict], failed: int) -> TrialResult:
     by: dict[str, list[float]] = defaultdict(list)
     for r in rows:
         by[condition_name(r["env"], r["density"])].append(r["score"])
-    scores = [r["score"] for r in rows]
+    means = {k: sum(v) / len(v) for k, v in sorted(by.items())}
     return TrialResult(
-        score=sum(scores) / len(scores) if scores else math.nan, episodes=len(rows),
+        score=sum(means.values()) / len(means) if means else math.nan, episodes=len(rows),
         collisions=sum(int(r["crashed"]) for r in rows),
         at_fault=sum(int(r["crashed_at_fault"]) for r in rows),
         arrived=sum(int(r["arrived"]) for r in rows),
-        by_condition={k: sum(v) / len(v) for k, v in sorted(by.items())}, failed=failed)
+        by_condition=means, failed=failed)
 
 
 def condition_name(env: str, density: float) -> str:

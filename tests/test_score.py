@@ -87,3 +87,21 @@ def test_summary_gives_the_mean_score_with_its_interval_and_compare_a_paired_tes
     paired = next(r for r in paired_comparisons(rows, "y") if r["metric"] == "score")
     assert paired["mean_diff"] == pytest.approx(np.mean(a) - np.mean(b))
     assert paired["p_value"] == pytest.approx(stats.wilcoxon(np.subtract(a, b)).pvalue)
+
+
+@pytest.mark.episode
+def test_on_exit_v0_the_highway_past_the_exit_is_no_progress():
+    """nuPlan's progress is along the expert's route: an ego that drives on past exit-v0's exit
+    makes none beyond it (the exit road leaves the highway at 500 m)."""
+    from apf_highway.episode import drive
+    from apf_highway.highway import staged_scene
+    from tests.test_metrics import ConstantDriver
+
+    env, obs = staged_scene("exit-v0", (0, 350.0, 20.0), [], duration_s=10)
+    dt = 1.0 / env.unwrapped.config["policy_frequency"]
+    passed = drive(env, ConstantDriver((0.0, 0.0)), obs)  # 10 s at 20 m/s: 350 m to 550 m
+    env.close()
+    assert not passed.arrived and passed.distance_m == pytest.approx(200.0, abs=20.0 * dt)
+    assert passed.route_progress_m == pytest.approx(150.0, abs=20.0 * dt)
+    assert passed.progress_ratio == pytest.approx(passed.route_progress_m
+                                                  / passed.limit_progress_m)

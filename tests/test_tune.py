@@ -27,6 +27,7 @@ from apf_highway.tune import (
     load_suite,
     params_toml,
     studies_markdown,
+    summarise_trial,
     trial_specs,
 )
 
@@ -237,3 +238,14 @@ def test_with_no_more_collisions_the_best_trial_is_the_best_feasible_one():
     assert [r["feasible"] for r in trial_rows(study)] == [1, 0, 1]
     study.set_user_attr("no_more_collisions", False)
     assert _best(study) == (1, 0.9)
+
+
+def test_a_trials_score_weighs_each_condition_the_same_whatever_its_episodes():
+    def row(env, density, score):
+        return {"env": env, "density": density, "score": score, "crashed": 0,
+                "crashed_at_fault": 0, "arrived": 0}
+
+    rows = [row("highway-v0", 1.0, 0.9)] + [row("exit-v0", 1.5, 0.5)] * 3
+    result = summarise_trial(rows, failed=0)
+    assert result.by_condition == {"exit-v0": 0.5, "highway-v0": 0.9}
+    assert result.score == pytest.approx(0.7)  # not the episodes' mean, 0.6
