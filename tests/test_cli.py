@@ -200,9 +200,14 @@ def test_interrupted_bench_keeps_finished_rows_and_resumes(tmp_path):
     proc = subprocess.Popen(CLI + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     db = tmp_path / "results.sqlite"
     deadline = time.monotonic() + 60
+    def finished() -> int:  # 0 while the store or its table is still being made
+        try:
+            return sqlite3.connect(db).execute("SELECT count(*) FROM episodes").fetchone()[0]
+        except sqlite3.OperationalError:
+            return 0
+
     while time.monotonic() < deadline:  # wait for the first finished episode
-        if db.exists() and sqlite3.connect(db).execute(
-                "SELECT count(*) FROM episodes").fetchone()[0] >= 1:
+        if db.exists() and finished() >= 1:
             break
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
