@@ -11,7 +11,8 @@ already run, so no trial is lost or repeated. The sampler is reseeded from `--se
 trial's number before each trial, so an interrupted tune asks the same trials as one that
 ran through. Trial 0 is the defaults; with `no_more_collisions` a trial with more collisions
 than trial 0 is not feasible (Optuna's constrained TPE), and the best trial is the best
-feasible one. After each trial: `trials.csv`, `params.toml` (the best
+feasible one; a study scored under an earlier objective is not extended
+(`check_objective`). After each trial: `trials.csv`, `params.toml` (the best
 trial's values, for `--params`), `tune.md` and `trials.png`.
 """
 
@@ -231,6 +232,7 @@ def run_tune(suite: Suite, controller: str, trials: int, out: Path, *, base: dic
         if held is not None and held != identity:
             raise UsageError(f"{out} holds a study of another controller, suite, space, --params "
                              "or --seed; use another --out")
+        check_objective(study, out)
         if held is None:
             study.set_user_attr("identity", identity)
             study.set_user_attr("controller", controller)
@@ -283,6 +285,18 @@ def run_tune(suite: Suite, controller: str, trials: int, out: Path, *, base: dic
         finished = sum(t.state.is_finished() for t in study.get_trials(deepcopy=False))
         return {"ran": ran, "finished": finished, "best": _best(study),
                 "params_file": out / "params.toml"}
+
+
+def check_objective(study, out: Path) -> None:
+    """UsageError for a study whose trials were scored otherwise than the mean of their
+    conditions' means (the episodes' mean, before revision 51ea709): a rerun would mix the
+    two objectives."""
+    for key, held in study.user_attrs.items():
+        result = held.get("result", {}) if key.startswith("trial ") else {}
+        means = list(result.get("by_condition", {}).values())
+        if means and abs(result["score"] - sum(means) / len(means)) > 1e-9:
+            raise UsageError(f"{out} holds a study scored by its episodes' mean (an earlier "
+                             "objective); use another --out")
 
 
 def _import_optuna():

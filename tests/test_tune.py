@@ -249,3 +249,27 @@ def test_a_trials_score_weighs_each_condition_the_same_whatever_its_episodes():
     result = summarise_trial(rows, failed=0)
     assert result.by_condition == {"exit-v0": 0.5, "highway-v0": 0.9}
     assert result.score == pytest.approx(0.7)  # not the episodes' mean, 0.6
+
+
+def test_a_study_scored_by_the_episodes_mean_is_not_extended(tmp_path):
+    import shutil
+
+    import optuna
+
+    from apf_highway.tune import check_objective
+
+    study = optuna.create_study(direction="maximize")
+    study.set_user_attr("trial 0", {"result": {"score": 0.7, "by_condition": {"a": 0.9,
+                                                                              "b": 0.5}}})
+    check_objective(study, tmp_path)  # the conditions' mean: today's objective
+    study.set_user_attr("trial 1", {"result": {"score": 0.6, "by_condition": {"a": 0.9,
+                                                                              "b": 0.5}}})
+    with pytest.raises(UsageError, match="scored by its episodes' mean"):
+        check_objective(study, tmp_path)
+    # the constrained study kept as a record ran under the episodes' mean
+    (tmp_path / "o").mkdir()
+    shutil.copy("docs/tune/earlier/constrained-focal-relative/study.sqlite", tmp_path / "o")
+    result = subprocess.run(CLI + ["tune", "--controller", "focal-relative", "--trials", "41",
+                                   "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert result.returncode == 2 and "earlier objective" in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
