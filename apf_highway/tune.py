@@ -161,7 +161,7 @@ def trial_specs(suite: Suite, controller: str, values: dict) -> list:
 @dataclass
 class TrialResult:
     """One trial's episodes, summed up: `score` the mean of the conditions' mean scores (each
-over its episodes and egos)."""
+    over its episodes and egos)."""
 
     score: float
     episodes: int

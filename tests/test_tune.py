@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -268,7 +269,8 @@ def test_a_study_scored_by_the_episodes_mean_is_not_extended(tmp_path):
         check_objective(study, tmp_path)
     # the constrained study kept as a record ran under the episodes' mean
     (tmp_path / "o").mkdir()
-    shutil.copy("docs/tune/earlier/constrained-focal-relative/study.sqlite", tmp_path / "o")
+    record = Path(__file__).parents[1] / "docs/tune/earlier/constrained-focal-relative"
+    shutil.copy(record / "study.sqlite", tmp_path / "o")
     result = subprocess.run(CLI + ["tune", "--controller", "focal-relative", "--trials", "41",
                                    "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert result.returncode == 2 and "earlier objective" in result.stderr, result.stderr
