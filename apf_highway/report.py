@@ -17,7 +17,9 @@ KIND is `short` (collisions, at fault, speed, TTC, comfort, arrived where it app
 `bench` prints), `full` (every summary column: summary.md's), `paired` (each controller
 against `baseline=NAME`, default centred-ellipse), `twins` (each connected-lane twin against
 its older id, `envs.twin_of`, driver by driver on the seeds both ran), `settings` (each
-controller run with parameter settings against its own default rows, paired), `include` (FOLDER is
+controller run with parameter settings against its own default rows, paired), `tuned` (each
+controller at its one parameter setting against `baseline=NAME` at its own, paired: shapes
+compared each with its tuned values), `include` (FOLDER is
 a Markdown table file another command wrote, e.g. `apf-highway paper`'s paper_metrics.md,
 copied as it is) or `tune` (each FOLDER an `apf-highway tune --out`: its trials.csv, the
 defaults against the best trial, `tune.studies_markdown`); keys filter the rows: `env=`,
@@ -44,7 +46,7 @@ from apf_highway.exports import (
 )
 from apf_highway.metrics import applies
 
-KINDS = ("short", "full", "paired", "twins", "settings", "include", "tune")
+KINDS = ("short", "full", "paired", "twins", "settings", "tuned", "include", "tune")
 MARKER = re.compile(r"<!-- report (?P<spec>[^>]*?) -->\n(?P<body>.*?)<!-- /report -->", re.S)
 FILTERS = ("env", "density", "controller", "params", "baseline", "metrics", "ego")
 FIGURES = ("collision_speed.png", "speed_vs_safety.png", "compare.png")
@@ -238,23 +240,48 @@ def split_params(params: str) -> tuple[str, str]:
     return canonical_params(env), canonical_params({k: held[k] for k in held.keys() - env})
 
 
-def settings_markdown(rows: list[dict], metrics: tuple[str, ...] = PAIRED_METRICS) -> str:
-    """Each controller run with parameter settings (params beyond the env's) against its own
-    rows with the defaults, on the same env, env config, density and seed (e.g. a tuned
-    params.toml against the defaults), as the paired table; one setting per controller."""
-    compared = []
+def by_setting(rows: list[dict], kind: str) -> dict[str, tuple[list[dict], list[dict]]]:
+    """Each controller's rows split into (with its parameter setting, with the defaults), the
+    params of both cut to the env config (`split_params`); one setting per controller."""
+    split = {}
     for name in sorted({r["controller"] for r in rows}):
         mine = [r for r in rows if r["controller"] == name]
         parts = [split_params(r["params"]) for r in mine]
         settings = {setting for _, setting in parts} - {"{}"}
         if len(settings) > 1:
             raise UsageError(f"{name} ran with {len(settings)} parameter settings here; the "
-                             "settings table takes one a controller")
-        relabelled = [{**r, "params": env, "controller": name if setting != "{}" else
-                       "defaults"} for r, (env, setting) in zip(mine, parts, strict=True)]
-        compared += paired_comparisons(relabelled, baseline="defaults")
+                             f"{kind} table takes one a controller")
+        relabelled = [({**r, "params": env}, setting != "{}")
+                      for r, (env, setting) in zip(mine, parts, strict=True)]
+        split[name] = ([r for r, own in relabelled if own],
+                       [r for r, own in relabelled if not own])
+    return split
+
+
+def settings_markdown(rows: list[dict], metrics: tuple[str, ...] = PAIRED_METRICS) -> str:
+    """Each controller run with parameter settings (params beyond the env's) against its own
+    rows with the defaults, on the same env, env config, density and seed (e.g. a tuned
+    params.toml against the defaults), as the paired table; one setting per controller."""
+    compared = []
+    for own, defaults in by_setting(rows, "settings").values():
+        compared += paired_comparisons(
+            own + [{**r, "controller": "defaults"} for r in defaults], baseline="defaults")
     if not compared:
         raise UsageError("no controller ran both with settings and with the defaults here")
+    return paired_markdown(compared, metrics)
+
+
+def tuned_markdown(rows: list[dict], baseline: str,
+                   metrics: tuple[str, ...] = PAIRED_METRICS) -> str:
+    """Each controller at its own parameter setting (e.g. its shape's tuned params.toml)
+    against the baseline at its own, on the same env, env config, density and seed, as the
+    paired table: shapes compared each as tuned. One setting per controller."""
+    own = [r for mine, _ in by_setting(rows, "tuned").values() for r in mine]
+    if baseline not in {r["controller"] for r in own}:
+        raise UsageError(f"the baseline {baseline} ran with no parameter setting here")
+    compared = paired_comparisons(own, baseline=baseline)
+    if not compared:
+        raise UsageError(f"no controller shares a seed with {baseline} here")
     return paired_markdown(compared, metrics)
 
 
@@ -270,14 +297,14 @@ def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) ->
         return summary_markdown(summarise(rows))
     if kind == "twins":
         return twins_markdown(rows)
+    metrics = tuple(filters["metrics"].split(",")) if "metrics" in filters else PAIRED_METRICS
+    baseline = filters.get("baseline", DEFAULT_BASELINE)
     if kind == "settings":
-        return settings_markdown(rows, tuple(filters["metrics"].split(",")) if "metrics" in
-                                 filters else PAIRED_METRICS)
+        return settings_markdown(rows, metrics)
+    if kind == "tuned":
+        return tuned_markdown(rows, baseline, metrics)
     if kind == "paired":
-        metrics = tuple(filters["metrics"].split(",")) if "metrics" in filters else (
-            PAIRED_METRICS)
-        return paired_markdown(paired_comparisons(rows, filters.get(
-            "baseline", DEFAULT_BASELINE)), metrics)
+        return paired_markdown(paired_comparisons(rows, baseline), metrics)
     raise UsageError(f"unknown table kind {kind!r}; valid: {', '.join(KINDS)}")
 
 

@@ -164,6 +164,29 @@ def test_the_settings_table_pairs_a_controllers_settings_with_its_defaults_by_se
         settings_markdown([r for r in rows if r["params"] == tuned])
 
 
+def test_the_tuned_table_pairs_each_controller_at_its_own_setting_by_seed():
+    from apf_highway.report import tuned_markdown
+
+    def run(controller, params, speeds):
+        return [{**_twin_row("roundabout-v0", s, v), "controller": controller, "params": params}
+                for s, v in speeds]
+
+    rows = (run("focal-relative", '{"env.duration":25,"field.kv":0.1}', ((1, 9.0), (2, 8.0)))
+            + run("centred-ellipse", '{"env.duration":25,"field.centred_a_m":9}',
+                  ((1, 7.0), (2, 7.0), (3, 1.0)))
+            + run("centred-ellipse", '{"env.duration":25}', ((1, 30.0), (2, 30.0))))
+    lines = tuned_markdown(rows, "centred-ellipse", ("mean_speed_mps",)).splitlines()
+    assert len(lines) == 3  # one comparison, the defaults' rows left out
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert cells[:3] == ["focal-relative", "centred-ellipse", "roundabout-v0"]
+    assert cells[-2] == "2" and cells[-1].startswith("+1.50 [")  # (2 + 1) / 2, seeds 1-2
+    with pytest.raises(UsageError, match="ran with no parameter setting"):
+        tuned_markdown(rows, "circular")
+    with pytest.raises(UsageError, match="2 parameter settings here; the tuned table"):
+        tuned_markdown(rows + run("focal-relative", '{"field.kv":0.2}', ((1, 1.0),)),
+                       "centred-ellipse")
+
+
 def test_the_ego_filter_keeps_one_car_of_a_multi_ego_env():
     rows = [{**_twin_row("intersection-multi-agent-v1", 1, 5.0), "ego": e} for e in (0, 1)]
     rows.append(_twin_row("merge-v0", 1, 20.0))  # a single-ego row: no ego column, ego 0
