@@ -30,9 +30,10 @@ TWO_WAY_PERCEPTION_M = 800.0
 """two-way-v0's observation range [m]: its whole road. highway-env observes cars within 200 m
 (`PERCEPTION_DISTANCE`), 4 s at the 50 m/s an oncoming car closes at, too short to judge an
 overtake that takes 7-10 s; the controller needs to see the oncoming car first."""
-TWO_WAY_DURATION_S = 40.0
-"""two-way-v0's episode length when no `duration` is given [s] (its config has none; 40 s is
-highway-v0's own)."""
+NO_DURATION_S = 40.0
+"""The episode length [s] of the envs that highway-env never ends by time, when no `duration` is
+given: two-way-v0 and the merge envs (their configs have none; 40 s is highway-v0's own). A
+merge episode otherwise ends only past the ramp, so an ego that stops never ends it."""
 OBSERVED_VEHICLES = 15
 ACCELERATION_RANGE_MPS2 = (-IDMVehicle.ACC_MAX, IDMVehicle.ACC_MAX)
 """The ego's ContinuousAction range [m/s^2]: highway-env's own IDM cars' limit (6), where the
@@ -306,6 +307,11 @@ def _env_subclass(env_id: str, fast_sim: bool) -> type:
     if "TwoWayEnv" in kinds:
         members.update(_is_truncated=_truncated_at_duration_or_road_end,
                        PERCEPTION_DISTANCE=TWO_WAY_PERCEPTION_M)
+    elif "duration" not in base.default_config():  # the merge envs
+        def _is_truncated(self) -> bool:
+            return base._is_truncated(self) or _past_duration(self)
+
+        members["_is_truncated"] = _is_truncated
     if "RoundaboutEnv" in kinds:
         def _is_truncated(self) -> bool:
             return base._is_truncated(self) or _at_network_end(self.road.network, self.vehicle)
@@ -369,17 +375,22 @@ def _spawning_at_own_rate(base: type) -> dict:
     return {"step": step, "_spawn_vehicle": _spawn_vehicle}
 
 
+def _past_duration(self) -> bool:
+    """An env without a `duration` of its own is past `duration` when given (`make_env`'s
+    duration_s), else past `NO_DURATION_S`."""
+    return self.time >= self.config.get("duration", NO_DURATION_S)
+
+
 def _truncated_at_duration_or_road_end(self) -> bool:
     """two-way-v0 (highway-env 1.12.1) never truncates and has no `duration`, and its road is
-    800 m long: the episode ends at `duration` when given (`make_env`'s duration_s), else after
-    `TWO_WAY_DURATION_S`, or when the ego comes within `ROAD_END_MARGIN_M` of its road's end."""
+    800 m long: the episode ends at `_past_duration`, or when the ego comes within
+    `ROAD_END_MARGIN_M` of its road's end."""
     ego = self.vehicle
     lane = self.road.network.get_lane(ego.lane_index)
     s = lane.local_coordinates(ego.position)[0]
     along = math.cos(ego.heading - lane.heading_at(s)) > 0  # else a lane of the other way
     left = lane.length - s if along else s
-    duration = self.config.get("duration", TWO_WAY_DURATION_S)
-    return self.time >= duration or left <= ROAD_END_MARGIN_M
+    return _past_duration(self) or left <= ROAD_END_MARGIN_M
 
 
 def _at_network_end(network, vehicle) -> bool:

@@ -65,3 +65,23 @@ def test_a_corner_between_lanes_is_cut_not_driven():
     ahead = table[:-int(route.RUN_OUT_M)]
     assert ahead[:, PATH_CURVATURE].max() < 0.25
     assert ahead[:, PATH_BRIDGE].sum() > 0
+
+
+@pytest.mark.parametrize("env_id", ["merge-v0", "merge-generic-v1"])
+def test_a_merge_episode_whose_ego_stops_ends_at_forty_seconds(env_id):
+    """highway-env's merge envs end only past the ramp; `make_env` ends them at NO_DURATION_S
+    too, so an ego that stands never hangs a bench."""
+    import numpy as np
+
+    from apf_highway.highway import NO_DURATION_S, make_env
+
+    env = make_env(env_id, policy_frequency=1)
+    env.reset(seed=2041)
+    brake = np.array([-1.0, 0.0], dtype=np.float32)  # the action's full braking, no steering
+    steps, done = 0, False
+    while not done and steps < 100:
+        _, _, terminated, truncated, _ = env.step(brake)
+        steps, done = steps + 1, terminated or truncated
+    core = env.unwrapped
+    assert truncated and not terminated and core.vehicle.speed < 0.1
+    assert core.time == pytest.approx(NO_DURATION_S)
