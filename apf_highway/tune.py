@@ -57,9 +57,9 @@ DEFAULT_SUITE = "tune_suite.toml"
 """The packaged suite (`apf_highway/scenarios/`), used when no suite file is given."""
 STUDY_NAME = "apf-highway-tune"
 TRIAL_COLUMNS = ("controller", "trial", "state", "score", "episodes", "collisions", "at_fault",
-                 "arrived", "wall_s", "feasible")
-"""trials.csv's first columns; then the mean score of each suite condition, then each searched
-parameter."""
+                 "arrived", "wall_s", "feasible", "asked")
+"""trials.csv's first columns (`asked`: the --trials of the tune's last run); then the mean
+score of each suite condition, then each searched parameter."""
 
 
 @dataclass(frozen=True)
@@ -233,6 +233,7 @@ def run_tune(suite: Suite, controller: str, trials: int, out: Path, *, base: dic
             raise UsageError(f"{out} holds a study of another controller, suite, space, --params "
                              "or --seed; use another --out")
         check_objective(study, out)
+        study.set_user_attr("trials_asked", trials)
         if held is None:
             study.set_user_attr("identity", identity)
             study.set_user_attr("controller", controller)
@@ -391,6 +392,7 @@ def trial_rows(study) -> list[dict]:
                      **{c: result.get(c, "") for c in TRIAL_COLUMNS[4:8]},
                      "wall_s": round(record.get("wall_s", math.nan), 1),
                      "feasible": int(t.value is not None and _feasible(study, t.number)),
+                     "asked": attrs.get("trials_asked", ""),
                      **{f"score {k}": v for k, v in result.get("by_condition", {}).items()},
                      **t.params})
     return rows
@@ -454,7 +456,8 @@ def tune_markdown(rows, controller, suite, space, base, best, importances) -> st
     episodes = len(trial_specs(suite, controller, base))
     lines = [f"{controller}: suite {suite.name} ({episodes} episodes a trial; "
              f"{suite.description}); "
-             f"{len(rows)} trials, {len(done)} complete; TPE (Optuna), trial 0 the defaults"
+             f"{len(rows)} trials of {_asked(rows)} asked, {len(done)} complete; TPE (Optuna), "
+             "trial 0 the defaults"
              + ("; a trial with more collisions than the defaults is not feasible."
                 if suite.no_more_collisions else ".")
              + (f" Fixed: {', '.join(f'{k} = {v}' for k, v in sorted(base.items()))}."
@@ -477,6 +480,13 @@ def tune_markdown(rows, controller, suite, space, base, best, importances) -> st
          f"{importances[k]:.2f}" if k in importances else "-"]
         for k, r in space.items()]))
     return "\n".join(lines)
+
+
+def _asked(rows: list[dict]) -> int:
+    """The trials a study was asked for (its rows' `asked`; the rows themselves in a trials.csv
+    written before that column)."""
+    held = rows[0].get("asked") if rows else None
+    return int(held) if held not in (None, "") else len(rows)
 
 
 def studies_markdown(folders: list[Path]) -> str:
@@ -502,10 +512,10 @@ def studies_markdown(folders: list[Path]) -> str:
         def both(key, first=first, best=best):
             return f"{first[key]} -> {best[key]}" if first else best[key]
 
-        table.append([best["controller"], f"{len(done)} of {len(trials)}", best["episodes"],
+        table.append([best["controller"], f"{len(done)} of {_asked(trials)}", best["episodes"],
                       f"{float(first['score']):.4f}" if first else "-",
                       f"{float(best['score']):.4f}", best["trial"], both("collisions"),
                       both("at_fault"), both("arrived")])
-    return markdown_table(["controller", "trials complete", "episodes a trial",
+    return markdown_table(["controller", "trials complete of asked", "episodes a trial",
                            "defaults' score", "best score", "best trial",
                            "collisions (defaults -> best)", "at fault", "arrived"], table)

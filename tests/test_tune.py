@@ -180,6 +180,7 @@ def test_a_tune_killed_mid_trial_resumes_with_no_trial_lost_or_repeated(tmp_path
     proc.send_signal(signal.SIGKILL)  # during trial 1's episodes or trial 2's ask
     proc.wait(timeout=10)
     assert len(_trials(cut)) < 4, "the tune ended before it was killed"
+    assert " of 4 | " in studies_markdown([cut]) and "4 of 4" not in studies_markdown([cut])
     again = _tune(suite, cut, 4)
     assert again.returncode == 0, again.stderr
     resumed = _trials(cut)
