@@ -58,8 +58,8 @@ DEFAULT_SUITE = "tune_suite.toml"
 STUDY_NAME = "apf-highway-tune"
 TRIAL_COLUMNS = ("controller", "trial", "state", "score", "episodes", "collisions", "at_fault",
                  "arrived", "wall_s", "feasible", "asked")
-"""trials.csv's first columns (`asked`: the --trials of the tune's last run); then the mean
-score of each suite condition, then each searched parameter."""
+"""trials.csv's first columns (`asked`: the largest --trials a run of the tune asked); then the
+mean score of each suite condition, then each searched parameter."""
 
 
 @dataclass(frozen=True)
@@ -233,7 +233,7 @@ def run_tune(suite: Suite, controller: str, trials: int, out: Path, *, base: dic
             raise UsageError(f"{out} holds a study of another controller, suite, space, --params "
                              "or --seed; use another --out")
         check_objective(study, out)
-        study.set_user_attr("trials_asked", trials)
+        study.set_user_attr("trials_asked", max(trials, study.user_attrs.get("trials_asked", 0)))
         if held is None:
             study.set_user_attr("identity", identity)
             study.set_user_attr("controller", controller)
