@@ -10,7 +10,17 @@ signals.install()
 
 
 def main() -> int:
-    """Import the CLI and run it (`cli.main`)."""
+    """Import the CLI and run it (`cli.main`). Interrupted (exit 130), the process ends at once
+    (`os._exit`, streams flushed): the interpreter's own finalization can abort (SIGABRT) after
+    an interrupt cut an extension module's import short."""
+    import os
+    import sys
+
     from apf_highway.cli import main as cli_main
 
-    return cli_main()
+    code = cli_main()
+    if code == 130:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
+    return code
