@@ -55,6 +55,8 @@ class Experiment:
     env_config: dict = field(default_factory=dict)
     stock_sim: bool = False
     description: str = ""
+    preset: str | None = None
+    """A named parameter set (`presets`): each controller's own values under fixed and sweep."""
 
     def grid(self) -> list[dict]:
         """Every parameter override dict of the sweep (one empty dict without a sweep)."""
@@ -86,14 +88,22 @@ class Experiment:
                 dens = density if density is not None else default_config(env).get(
                     "vehicles_density", 0.0)
                 for overrides in self.grid():
-                    params = Params().with_overrides(overrides)
-                    conditions.append((env, density, float(dens), canonical_params(
-                        {**differing_overrides(overrides), **env_part}), params, env_config))
-        for env, density, dens, key_params, params, env_config in conditions:
-            for controller, seed in itertools.product(self.controllers, self.seeds):
+                    for controller in self.controllers:
+                        values = {**self.preset_values(controller), **overrides}
+                        conditions.append((env, density, float(dens), controller, canonical_params(
+                            {**differing_overrides(values), **env_part}),
+                            Params().with_overrides(values), env_config))
+        for env, density, dens, controller, key_params, params, env_config in conditions:
+            for seed in self.seeds:
                 key = (controller, env, dens, key_params, int(seed))
                 yield key, EpisodeSpec(env, controller, int(seed), density, params, env_config,
                                        self.stock_sim)
+
+    def preset_values(self, controller: str) -> dict:
+        """The preset's values for `controller` (none without a preset)."""
+        from apf_highway.presets import preset_values
+
+        return preset_values(self.preset, controller) if self.preset else {}
 
     def fingerprint(self) -> str:
         """What makes two runs the same experiment: everything but the seeds (so a run can be
@@ -110,6 +120,7 @@ class Experiment:
                       for k, vs in self.sweep.items()},
             "env": {env: check_env_config(env, self.env_config) for env in self.envs},
             **({"stock_sim": True} if self.stock_sim else {}),
+            **({"preset": self.preset} if self.preset else {}),
         }, sort_keys=True, default=str)
 
 
@@ -196,12 +207,18 @@ def experiment_from_data(data: dict, path: str | None, overrides: dict
         exp = replace(exp, densities=tuple(_density(d) for d in _as_list(merged["densities"])))
     fixed, sweep = {}, {}
     from_file = {}
-    if "params" in data:  # a params file, relative to the experiment file; [set] goes over it
+    preset = overrides.get("preset")
+    if "params" in data:  # a preset or a params file, relative to the experiment file
         if not isinstance(data["params"], str):
-            raise UsageError(f"{path}: params = {data['params']!r} must be a params file's path")
+            raise UsageError(f"{path}: params = {data['params']!r} must be a params file's path "
+                             "or a preset's name")
         from apf_highway.params import load_params_file
+        from apf_highway.presets import is_preset
 
-        from_file = load_params_file(Path(path).parent / data["params"])
+        if is_preset(data["params"]):
+            preset = preset or data["params"]
+        else:
+            from_file = load_params_file(Path(path).parent / data["params"])
     for key, value in {**from_file, **data.get("set", {}),
                        **(overrides.get("set") or {})}.items():
         split_key(key)
@@ -220,7 +237,7 @@ def experiment_from_data(data: dict, path: str | None, overrides: dict
     if not isinstance(stock_sim, bool):
         raise UsageError(f"stock_sim = {stock_sim!r} must be true or false")
     exp = replace(exp, fixed=fixed, sweep=sweep, env_config=env_config, stock_sim=stock_sim,
-                  description=data.get("description", ""))
+                  description=data.get("description", ""), preset=preset)
     _check_names(exp)
     _check_unique(exp)
     return exp, {"workers": merged.get("workers"), "backend": merged.get("backend"),

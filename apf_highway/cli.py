@@ -55,15 +55,19 @@ def _set_pairs(items: list[str] | None) -> dict[str, str]:
     return pairs
 
 
-def _params_overrides(params_file: str | None, set_items: list[str] | None) -> dict:
-    """The parameter values of `--params FILE` with the `--set` items (one value each) on
-    top."""
+def _params_overrides(params_file: str | None, set_items: list[str] | None,
+                      controller: str) -> dict:
+    """The parameter values of `--params FILE` (or of a preset, the controller's own) with the
+    `--set` items (one value each) on top."""
     from apf_highway.params import load_params_file
+    from apf_highway.presets import is_preset, preset_values
 
     overrides = _set_pairs(set_items)
     if any("," in v for v in overrides.values()):
         raise UsageError("episode and video take one value per --set key; sweeps belong to "
                          "bench")
+    if is_preset(params_file):
+        return {**preset_values(params_file, controller), **overrides}
     return {**(load_params_file(params_file) if params_file else {}), **overrides}
 
 
@@ -77,7 +81,7 @@ def episode_spec(env: str, controller: str, seed: int, set_items: list[str] | No
     from apf_highway.episode import EpisodeSpec
     from apf_highway.params import Params
 
-    overrides = _params_overrides(params_file, set_items)
+    overrides = _params_overrides(params_file, set_items, controller)
     spec = EpisodeSpec(env, controller, seed, density, Params().with_overrides(overrides),
                        _env_pairs(env_set_items), stock_sim)
     _check_episode_names(spec)
@@ -112,7 +116,8 @@ def cmd_episode(args) -> int:
     several = isinstance(metrics, list)  # a multi-ego env: one block per ego
     blocks = [{**m.to_dict(), **timing} for m in (metrics if several else [metrics])]
     head = {"env": spec.env, "controller": spec.controller, "seed": spec.seed,
-            "density": spec.density, "params": _params_overrides(args.params, args.set)}
+            "density": spec.density,
+            "params": _params_overrides(args.params, args.set, args.controller)}
     if args.json:
         body = {"egos": [_plain(b) for b in blocks]} if several else blocks[0]
         print(json.dumps(_plain({**head, **body}), allow_nan=False))
@@ -155,12 +160,14 @@ def _check_episode_names(spec) -> None:
 def cmd_bench(args) -> int:
     from apf_highway.bench import load_experiment, run_bench
     from apf_highway.params import load_params_file
+    from apf_highway.presets import is_preset
 
-    # the experiment file's [set], then the params file, then --set
-    settings = {**(load_params_file(args.params) if args.params else {}),
+    # the experiment file's [set], then the params file, then --set (a preset under them all)
+    preset = args.params if is_preset(args.params) else None
+    settings = {**(load_params_file(args.params) if args.params and not preset else {}),
                 **(_sweep_pairs(args.set) or {})}
     flags = {"envs": args.env, "controllers": args.controllers, "seeds": args.seeds,
-             "densities": args.density, "set": settings or None,
+             "densities": args.density, "set": settings or None, "preset": preset,
              "env": _env_pairs(args.env_set) or None, "stock_sim": args.stock_sim or None}
     check_out_dir(args.out)
     exp, options = load_experiment(args.experiment, flags)
@@ -193,11 +200,16 @@ def _sweep_pairs(items: list[str] | None) -> dict[str, str] | None:
 
 
 def cmd_tune(args) -> int:
+    from apf_highway.presets import is_preset
     from apf_highway.tune import load_suite, run_tune
 
+    if is_preset(args.params):
+        raise UsageError(f"tune searches the values that --params {args.params} would hold "
+                         "fixed; give tune a params FILE of values to hold, or none")
     check_out_dir(args.out)
     result = run_tune(load_suite(args.suite), args.controller, args.trials, Path(args.out),
-                      base=_params_overrides(args.params, args.set), seed=args.seed,
+                      base=_params_overrides(args.params, args.set, args.controller),
+                      seed=args.seed,
                       workers=args.workers, backend=args.backend, ray_address=args.ray_address,
                       quiet=args.quiet)
     best = result["best"]
@@ -270,7 +282,6 @@ def cmd_video(args) -> int:
     from apf_highway.video import record_comparison
 
     out = check_out_dir(args.out)
-    params = Params().with_overrides(_params_overrides(args.params, args.set))
     names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     if not names:
         raise UsageError(f"--controllers {args.controllers!r} names no controller; e.g. "
@@ -280,8 +291,8 @@ def cmd_video(args) -> int:
         raise UsageError(f"--controllers repeats {', '.join(repeated)}; each clip is one "
                          "controller's")
     env_config = _env_pairs(args.env_set)
-    specs = [EpisodeSpec(args.env, c, args.seed, args.density, params, env_config,
-                         args.stock_sim) for c in names]
+    specs = [EpisodeSpec(args.env, c, args.seed, args.density, Params().with_overrides(
+        _params_overrides(args.params, args.set, c)), env_config, args.stock_sim) for c in names]
     for spec in specs:
         _check_episode_names(spec)
     for path, note in record_comparison(specs, out, overlay=not args.no_overlay):
@@ -290,7 +301,8 @@ def cmd_video(args) -> int:
 
 
 PARAMS_HELP = ("a TOML of parameter values with the keys of --set (following.a_max_mps2 = "
-               "2.3); over an experiment file's [set], under --set")
+               "2.3), or 'tuned': each shape's packaged tuned values; over an experiment "
+               "file's [set], under --set")
 
 
 def build_parser() -> argparse.ArgumentParser:

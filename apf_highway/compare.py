@@ -3,7 +3,8 @@
 Two drivers that ran the same env, density, params and seeds met the same traffic at the start
 (on a multi-ego env, each ego is paired with the same ego of the other driver),
 so the per-seed difference is the fair comparison; separate per-driver intervals waste that
-pairing. For every (controller, baseline, env, density, params) group and metric:
+pairing (shapes each at its own preset, `--params tuned`, pair as one setting:
+`presets.setting_label`). For every (controller, baseline, env, density, params) group and metric:
 
 - continuous metrics (the score among them): n paired seeds, the mean of the differences
   (controller - baseline) with its Student-t 95 % interval, and the two-sided Wilcoxon
@@ -19,6 +20,7 @@ from __future__ import annotations
 from collections import defaultdict
 
 from apf_highway.metrics import applies
+from apf_highway.presets import setting_label
 from apf_highway.stats import mcnemar_exact_p, mean_interval, signed_rank_p
 
 DEFAULT_BASELINE = "centred-ellipse"
@@ -37,8 +39,8 @@ def paired_comparisons(rows: list[dict], baseline: str = DEFAULT_BASELINE) -> li
     (`metrics.applies`) are skipped; a group without the baseline gives nothing."""
     groups: dict[tuple, dict[str, dict[int, dict]]] = defaultdict(lambda: defaultdict(dict))
     for r in rows:
-        groups[(r["env"], float(r["density"]), r["params"])][r["controller"]][
-            (int(r["seed"]), int(r.get("ego") or 0))] = r
+        groups[(r["env"], float(r["density"]), setting_label(r["controller"], r["params"]))][
+            r["controller"]][(int(r["seed"]), int(r.get("ego") or 0))] = r
     out = []
     for (env, density, params), by_controller in sorted(groups.items()):
         base = by_controller.get(baseline)
