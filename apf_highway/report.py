@@ -19,7 +19,8 @@ against `baseline=NAME`, default centred-ellipse), `twins` (each connected-lane 
 its older id, `envs.twin_of`, driver by driver on the seeds both ran), `settings` (each
 controller run with parameter settings against its own default rows, paired), `tuned` (each
 controller at its one parameter setting against `baseline=NAME` at its own, paired: shapes
-compared each with its tuned values), `include` (FOLDER is
+compared each with its tuned values), `ranking` (the same, one line an env: each controller's
+mean score and `baseline=NAME`'s paired lead over it), `include` (FOLDER is
 a Markdown table file another command wrote, e.g. `apf-highway paper`'s paper_metrics.md,
 copied as it is) or `tune` (each FOLDER an `apf-highway tune --out`: its trials.csv, the
 defaults against the best trial, `tune.studies_markdown`); keys filter the rows: `env=`,
@@ -46,7 +47,7 @@ from apf_highway.exports import (
 )
 from apf_highway.metrics import applies
 
-KINDS = ("short", "full", "paired", "twins", "settings", "tuned", "include", "tune")
+KINDS = ("short", "full", "paired", "twins", "settings", "tuned", "ranking", "include", "tune")
 MARKER = re.compile(r"<!-- report (?P<spec>[^>]*?) -->\n(?P<body>.*?)<!-- /report -->", re.S)
 FILTERS = ("env", "density", "controller", "params", "baseline", "metrics", "ego")
 FIGURES = ("collision_speed.png", "speed_vs_safety.png", "compare.png")
@@ -285,6 +286,50 @@ def tuned_markdown(rows: list[dict], baseline: str,
     return paired_markdown(compared, metrics)
 
 
+def ranking_markdown(rows: list[dict], reference: str, metric: str = "score") -> str:
+    """One line per env, env config and density: each controller's mean `metric` at its one
+    parameter setting and, beside each other controller's, the reference's paired lead over
+    it (mean difference on the seeds both ran; signed-rank p, McNemar's for an event such as
+    `crashed`), envs where the metric applies: shapes ranked each as tuned."""
+    import json
+    from collections import defaultdict
+
+    own = [r for mine, _ in by_setting(rows, "ranking").values() for r in mine
+           if r.get(metric) not in (None, "") and applies(metric, r["env"])]
+    others = sorted({r["controller"] for r in own} - {reference})
+    if reference not in {r["controller"] for r in own}:
+        raise UsageError(f"the reference {reference} ran with no parameter setting here")
+    groups: dict[tuple, dict[str, dict]] = defaultdict(lambda: defaultdict(dict))
+    for r in own:
+        groups[(r["env"], r["params"], float(r["density"]))][r["controller"]][
+            (int(r["seed"]), int(r.get("ego") or 0))] = r
+
+    def mean(episodes: dict) -> float:
+        return sum(float(r[metric]) for r in episodes.values()) / len(episodes)
+
+    lines = []
+    for (env, params, density), by in sorted(groups.items()):
+        ref = by.get(reference)
+        if not ref:
+            continue
+        config = ", ".join(f"{k[4:]} {v}" for k, v in json.loads(params).items())
+        cells = [env + (f" ({config})" if config else ""), f"{density:g}", str(len(ref)),
+                 f"{mean(ref):.3f}"]
+        for name in others:
+            seeds = sorted(set(by.get(name, {})) & set(ref))
+            if not seeds:
+                cells.append("–")
+                continue
+            lead = compared_metric(metric, [(ref[s], by[name][s]) for s in seeds])
+            cells.append(f"{mean(by[name]):.3f} ({lead['mean_diff']:+.3f}, "
+                         f"p = {lead['p_value']:.2g})")
+        lines.append(cells)
+    if not lines:
+        raise UsageError(f"{reference} shares no env with another controller here")
+    return markdown_table(["env", "density", "n", f"{reference} {metric}",
+                           *(f"{name} ({reference}'s lead, p)" for name in others)], lines)
+
+
 def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) -> str:
     """One table of `KINDS` from episode rows, after `select`."""
     filters = filters or {}
@@ -303,6 +348,8 @@ def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) ->
         return settings_markdown(rows, metrics)
     if kind == "tuned":
         return tuned_markdown(rows, baseline, metrics)
+    if kind == "ranking":
+        return ranking_markdown(rows, baseline, metrics[0] if "metrics" in filters else "score")
     if kind == "paired":
         return paired_markdown(paired_comparisons(rows, baseline), metrics)
     raise UsageError(f"unknown table kind {kind!r}; valid: {', '.join(KINDS)}")

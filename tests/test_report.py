@@ -187,6 +187,29 @@ def test_the_tuned_table_pairs_each_controller_at_its_own_setting_by_seed():
                        "centred-ellipse")
 
 
+def test_the_ranking_gives_each_shapes_mean_and_the_references_lead_over_it_by_seed():
+    from apf_highway.report import ranking_markdown
+
+    def run(controller, params, speeds):
+        return [{**_twin_row("roundabout-v0", s, v), "controller": controller, "params": params}
+                for s, v in speeds]
+
+    rows = (run("focal-relative", '{"env.duration":25,"field.kv":0.1}',
+                ((1, 90.0), (2, 80.0), (3, 70.0)))
+            + run("circular", '{"env.duration":25,"field.rho0_m":8}', ((1, 70.0), (2, 70.0)))
+            + run("circular", '{"env.duration":25}', ((1, 10.0), (2, 10.0), (3, 10.0))))
+    lines = ranking_markdown(rows, "focal-relative").splitlines()
+    assert lines[0] == ("| env | density | n | focal-relative score | circular (focal-relative's "
+                        "lead, p) |")
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    # focal-relative's mean over its 3 seeds; circular's tuned rows only (its defaults left
+    # out), the lead on the 2 seeds both ran: (0.2 + 0.1) / 2
+    assert cells[:4] == ["roundabout-v0 (duration 25)", "0", "3", "0.800"]
+    assert cells[4].startswith("0.700 (+0.150, p = ")
+    with pytest.raises(UsageError, match="the reference idm-mobil ran with no parameter"):
+        ranking_markdown(rows, "idm-mobil")
+
+
 def test_the_ego_filter_keeps_one_car_of_a_multi_ego_env():
     rows = [{**_twin_row("intersection-multi-agent-v1", 1, 5.0), "ego": e} for e in (0, 1)]
     rows.append(_twin_row("merge-v0", 1, 20.0))  # a single-ego row: no ego column, ego 0
