@@ -78,7 +78,8 @@ def test_lane_trace_lists_each_lane_the_ego_enters():
 def test_two_way_room_is_refused_bad_input_and_judges_a_seed(monkeypatch, capsys):
     """two_way_room: an unknown controller exits 2 with one line; on a test seed the gain an
     overtake needs covers the gap to the car ahead and both car lengths, and the time it needs
-    at the limit is that gain over the speed difference."""
+    at the limit is that gain over the speed difference; the end margin and the speed gain are
+    the controller's own conditions."""
     script = load("two_way_room")
     monkeypatch.setattr(sys, "argv", ["two_way_room.py", "--controller", "nope"])
     assert script.main() == 2
@@ -89,3 +90,7 @@ def test_two_way_room_is_refused_bad_input_and_judges_a_seed(monkeypatch, capsys
     assert 0.0 < r["car_mps"] < r["limit_mps"]
     assert r["needed_s"] == pytest.approx(r["gain_m"] / (r["limit_mps"] - r["car_mps"]))
     assert 0.0 < r["clear_s"] < 40.0 and r["left_s"] == pytest.approx(40.0 - r["clear_s"], abs=0.2)
+    # the road's end: 800 m less the 150 m margin, less where the ego is when the lane clears
+    assert 0.0 < r["room_m"] < 650.0
+    assert r["before_end"] == (r["limit_mps"] * (r["needed_s"] + 2.5) <= r["room_m"])
+    assert r["fast_enough"] == (r["limit_mps"] - r["car_mps"] > 2.0)

@@ -8,7 +8,10 @@ end:
   a return asks (`safe_gap_min_m` + `safe_gap_rear_s` x that car's mean speed), as the
   controller's overtake rule counts it (`step.overtake_clear`);
 - the time that gain takes at the lane's speed limit against the car's mean speed over the rest
-  of the episode, beside the time left.
+  of the episode, beside the time left;
+- whether the overtake, at the limit for that time and `overtake_return_s` more, is over
+  `overtake_end_margin_m` before the road's end, and passes at more than `lane_gain_mps` above
+  the car (the controller's own conditions to enter one, `step.overtake_clear`).
 
 Seeds whose episode overtook (the car ahead then is another) or crashed, or whose oncoming cars
 never passed the ego, are skipped. Prints a line per seed, then how many have the time.
@@ -63,8 +66,12 @@ def room(controller: str, seed: int) -> dict | None:
     gain = gap + ego.LENGTH + car.LENGTH + cp.safe_gap_min_m + cp.safe_gap_rear_s * v_car
     limit = core.road.network.get_lane(recording.spawn[id(ego)][0]).speed_limit
     needed = gain / (limit - v_car) if limit > v_car else float("inf")
+    lane = core.road.network.get_lane(recording.spawn[id(ego)][0])
+    room_m = lane.length - cp.overtake_end_margin_m - ego_x
     return {"clear_s": t_clear, "gap_m": gap, "car_mps": v_car, "gain_m": gain,
-            "needed_s": needed, "left_s": left_s, "limit_mps": limit}
+            "needed_s": needed, "left_s": left_s, "limit_mps": limit,
+            "room_m": room_m, "before_end": limit * (needed + cp.overtake_return_s) <= room_m,
+            "fast_enough": limit - v_car > cp.lane_gain_mps}
 
 
 def main() -> int:
@@ -78,7 +85,7 @@ def main() -> int:
     except UsageError as exc:
         print(f"two_way_room: {exc}", file=sys.stderr)
         return 2
-    judged = fits = 0
+    judged = fits = before_end = entered = 0
     for seed in seeds:
         r = room(args.controller, seed)
         if r is None:
@@ -86,10 +93,16 @@ def main() -> int:
             continue
         judged += 1
         fits += r["needed_s"] <= r["left_s"]
+        before_end += r["needed_s"] <= r["left_s"] and r["before_end"]
+        entered += r["needed_s"] <= r["left_s"] and r["before_end"] and r["fast_enough"]
         print(f"seed {seed}: clear at {r['clear_s']:.1f} s, car ahead {r['gap_m']:.0f} m at "
               f"{r['car_mps']:.2f} m/s (limit {r['limit_mps']:.0f}), gain {r['gain_m']:.0f} m in "
-              f"{r['needed_s']:.0f} s, {r['left_s']:.0f} s left", flush=True)
-    print(f"{fits} of {judged} judged seeds leave the time to overtake within the limit")
+              f"{r['needed_s']:.0f} s, {r['left_s']:.0f} s left"
+              f"{'' if r['before_end'] else ', not over before the end margin'}"
+              f"{'' if r['fast_enough'] else ', gain under lane_gain_mps'}", flush=True)
+    print(f"{fits} of {judged} judged seeds leave the time to overtake within the limit; "
+          f"{before_end} also over before the road's end margin; {entered} also passing "
+          "faster than lane_gain_mps (what the controller enters)")
     return 0
 
 
