@@ -630,3 +630,66 @@ def test_a_standing_ego_sets_its_wheels_for_the_curve_not_its_heading_error(stan
         assert steering == pytest.approx(curve, abs=1e-6)
     else:
         assert steering == pytest.approx(params.steering.steer_max_rad)
+
+
+def test_only_a_route_with_a_lane_beside_it_the_whole_way_has_one(planned):
+    """u-turn-v0's two lanes run side by side round the U-turn: the route's path (its lane 0)
+    has lane 1 4 m to the positive side on every sample up to the route's end, none on the
+    run-out; roundabout-v0's and intersection-v0's routes, whose roads differ in their lanes,
+    have none."""
+    _, _, rt = planned
+    assert np.isnan(rt.table[:, [step.PATH_SIDE_NEG_D, step.PATH_SIDE_POS_D]]).all()
+    env = make_env("u-turn-v0")
+    env.reset(seed=0)
+    u_turn = route.plan(env.unwrapped)
+    on_route = u_turn.table[:, step.PATH_S] <= u_turn.end_s_m
+    assert np.isnan(u_turn.table[:, step.PATH_SIDE_NEG_D]).all()
+    assert u_turn.table[on_route, step.PATH_SIDE_POS_D] == pytest.approx(4.0, abs=0.01)
+    assert np.isnan(u_turn.table[~on_route, step.PATH_SIDE_POS_D]).all()
+
+
+def two_lane_path(length_m=200.0):
+    """A straight path with a lane beside it 4 m to the positive side the whole way."""
+    s = np.arange(int(length_m) + 1, dtype=float)
+    return route.path_table(s, 0.0, 0.0, s, 4.0, np.inf, 0.0, 0.0, side_pos=4.0)
+
+
+def lane_choice(cars, ego_speed=12.0, t_s=10.0):
+    """`route_lane` for an ego at x = 20 m on `two_lane_path` among cars (x, y, vx) [m, m/s]:
+    (the offset it drives at, the state after)."""
+    params = Params()
+    fp, cp = params.field.record[0], params.controller.record[0]
+    obs = np.array([[1.0, 20.0, 0.0, ego_speed, 0.0, 1.0, 0.0],
+                    *[[1.0, x - 20.0, y, vx - ego_speed, 0.0, 1.0, 0.0] for x, y, vx in cars]])
+    state = step.initial_state()
+    state[0]["t_s"] = t_s
+    path = two_lane_path()
+    j_e, s_e, d_e = step.path_coords(20.0, 0.0, path, -1)
+    d = step.route_lane(obs, path, j_e, s_e, d_e, ego_speed, 15.0, state[0], fp, cp)
+    return d, state[0]
+
+
+def test_a_slow_car_ahead_sends_the_ego_to_the_free_lane_beside():
+    d, st = lane_choice([(35.0, 0.0, 4.0)])
+    assert d == 4.0 and st["target"] == 2 and st["origin"] == step.ROUTE_OWN_LANE
+    assert st["last_change_t_s"] == 10.0
+
+
+@pytest.mark.parametrize("cars", [
+    [(35.0, 0.0, 4.0), (17.0, 4.0, 12.0)],  # a car beside, in the other lane: no gap
+    [(35.0, 0.0, 4.0), (36.0, 4.0, 4.0)],  # just as slow there
+    [(80.0, 0.0, 12.0)],  # nothing to gain
+], ids=["beside", "as-slow", "no-gain"])
+def test_the_ego_keeps_the_routes_lane_without_a_safe_gain(cars):
+    d, st = lane_choice(cars)
+    assert d == 0.0 and st["target"] == step.ROUTE_OWN_LANE
+
+
+def test_no_lane_beside_no_change():
+    params = Params()
+    obs = np.array([[1.0, 20.0, 0.0, 12.0, 0.0, 1.0, 0.0], [1.0, 15.0, 0.0, -8.0, 0.0, 1.0, 0.0]])
+    state = step.initial_state()
+    state[0]["t_s"] = 10.0
+    path = straight_path(200.0)
+    assert step.route_lane(obs, path, 20, 20.0, 0.0, 12.0, 15.0, state[0], params.field.record[0],
+                           params.controller.record[0]) == 0.0
