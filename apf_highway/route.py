@@ -18,13 +18,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from apf_highway.step import (
-    PATH_COLUMNS,
-    PATH_S,
-    PATH_SIDE_NEG_D,
-    PATH_SIDE_POS_D,
-    path_coords,
-)
+from apf_highway.step import PATH_COLUMNS, path_coords
 
 PATH_STEP_M = 1.0
 """Spacing of the path samples [m]."""
@@ -37,9 +31,6 @@ heading [rad] (intersection-v0's exit road leads back into the junction otherwis
 ROAD_END_SPEED_LIMIT_MPS = 0.0
 """The speed limit of the straight run-out past the network's last lane: the road ends there,
 and the ego stops before it (`step.road_end_need`) rather than leave the road [m/s]."""
-SIDE_LANE_TOLERANCE_M = 0.2
-"""A lane beside a route's lanes lies at one offset across the path to within this [m]
-(`side_lanes`)."""
 ENV_DESTINATIONS = {"RoundaboutEnv": "nxs", "UTurnEnv": "d"}
 """Destinations by env class, where the env's config has no `destination` key: the exit
 roundabout-v0 hard-codes for its own ego, and u-turn-v0's road end past the U-turn (the env
@@ -127,38 +118,7 @@ def plan(core) -> Route | None:
         lanes.append(_next_lane(network, lanes[-1], to))
         if _arrives_on(core, network, lanes[-1]):
             break  # the env's own arrival comes first (a multi-ego intersection's ego 1)
-    lanes, table, exit_s, end_s = sample(network, lanes)
-    side_lanes(network, lanes, table, end_s)
-    return Route(lanes, table, exit_s, end_s)
-
-
-def side_lanes(network, lanes: tuple, table: np.ndarray, end_s_m: float) -> None:
-    """Mark on a route's path table (`step.PATH_SIDE_NEG_D`, `PATH_SIDE_POS_D`) the lanes that run
-    beside the route's lanes the whole way: lane index k-1 or k+1 of every road of the route,
-    each joining the next road's (end at its start, `JOIN_TOLERANCE_M`), at one offset across
-    the path (within `SIDE_LANE_TOLERANCE_M`: u-turn-v0's two lanes, round the U-turn too).
-    Samples past the route's end (the run-out) have none. A route whose roads differ in their
-    lanes (roundabout-v0's entries, every junction's arms) has none: the ego keeps its lane."""
-    if len({len(network.graph[a][b]) for a, b, _ in lanes}) != 1:
-        return
-    on_route = table[:, PATH_S] <= end_s_m
-    for column, step_k in ((PATH_SIDE_NEG_D, -1), (PATH_SIDE_POS_D, 1)):
-        side = [(a, b, k + step_k) for a, b, k in lanes]
-        if any(not 0 <= k < len(network.graph[a][b]) for a, b, k in side):
-            continue
-        if any(np.linalg.norm(network.get_lane(nxt).position(0.0, 0.0) - network.get_lane(
-                prev).position(network.get_lane(prev).length, 0.0)) > JOIN_TOLERANCE_M
-               for prev, nxt in zip(side, side[1:], strict=False)):
-            continue
-        offsets = []
-        for index in side:
-            lane = network.get_lane(index)
-            for s in np.linspace(0.0, lane.length, 5):
-                x, y = lane.position(s, 0.0)
-                offsets.append(path_coords(float(x), float(y), table, -1)[2])
-        if np.ptp(offsets) > SIDE_LANE_TOLERANCE_M:
-            continue
-        table[on_route, column] = float(np.mean(offsets))
+    return Route(*sample(network, lanes))
 
 
 def _arrives_on(core, network, index) -> bool:
@@ -262,18 +222,18 @@ def sample(network, lanes: list) -> tuple[tuple, np.ndarray, float, float]:
     return tuple(lanes), table, float(s_path[exit_index]), float(s_path[end_index])
 
 
-def path_table(x, y, heading, s, width, speed_limit, curv, lane_start, bridge=0.0,
-               side_neg=math.nan, side_pos=math.nan) -> np.ndarray:
-    """A path table (`step.PATH_X` ... `step.PATH_SIDE_POS_D`) from its columns, one value per
+def path_table(x, y, heading, s, width, speed_limit, curv, lane_start, bridge=0.0
+               ) -> np.ndarray:
+    """A path table (`step.PATH_X` ... `step.PATH_BRIDGE`) from its columns, one value per
     sample (arrays or scalars): positions [m], heading [rad], arc length [m], lane width [m],
-    speed limit [m/s], curvature [1/m], lane start [m], 1 on a bridge's samples, the offsets of
-    the lanes beside it [m] (nan: none); the heading's cosine and sine are added (with
-    `math.cos`, `math.sin`: the same values the compiled step would compute)."""
+    speed limit [m/s], curvature [1/m], lane start [m], 1 on a bridge's samples; the heading's
+    cosine and sine are added (with `math.cos`, `math.sin`: the same values the compiled step
+    would compute)."""
     columns = np.broadcast_arrays(*(np.asarray(c, dtype=np.float64) for c in (
-        x, y, heading, s, width, speed_limit, curv, lane_start, bridge, side_neg, side_pos)))
+        x, y, heading, s, width, speed_limit, curv, lane_start, bridge)))
     cos = np.array([math.cos(h) for h in columns[2]])
     sin = np.array([math.sin(h) for h in columns[2]])
-    table = np.column_stack([*columns[:8], cos, sin, *columns[8:]])
+    table = np.column_stack([*columns[:8], cos, sin, columns[8]])
     assert table.shape[1] == PATH_COLUMNS
     return table
 

@@ -111,18 +111,10 @@ ROLE_COLUMNS = 6
 # heading [rad], arc length [m], lane width [m], speed limit [m/s] (inf for none), curvature
 # [1/m], arc length where the sample's lane begins on the path [m]; the heading's cosine and
 # sine (the step rotates into every sample's frame, for every car: stored, not recomputed); 1 on
-# a bridge between two lanes that do not join (`route.sample`: the path lies off both), else 0;
-# the offset across the path [m] of the lane beside it on the negative and on the positive side
-# where the route's lanes have one beside them the whole way (`route.side_lanes`), else nan.
+# a bridge between two lanes that do not join (`route.sample`: the path lies off both), else 0.
 (PATH_X, PATH_Y, PATH_HEADING, PATH_S, PATH_WIDTH, PATH_SPEED_LIMIT, PATH_CURVATURE,
- PATH_LANE_START, PATH_COS, PATH_SIN, PATH_BRIDGE, PATH_SIDE_NEG_D, PATH_SIDE_POS_D) = range(13)
-PATH_COLUMNS = 13
-ROUTE_OWN_LANE = 1
-"""`route_lane`'s index of the path's own lane among the lanes beside it."""
-ROUTE_NO_LANE_D = 1e9
-"""The offset `route_lane` gives a lane that is not there [m]: no car is in it."""
-ROUTE_IN_LANE_M = 0.5
-"""A change of lane on a route is over once the ego is this close to its new lane's centre [m]."""
+ PATH_LANE_START, PATH_COS, PATH_SIN, PATH_BRIDGE) = range(11)
+PATH_COLUMNS = 11
 PATH_SEARCH_BACK, PATH_SEARCH_AHEAD = 10, 40
 """The ego's nearest path sample is searched this many samples behind and ahead of the last."""
 
@@ -1531,7 +1523,7 @@ def pass_profile(d_e, d_off, ahead_m, rp, cp):
 # --- routes, 5: the conflicts ahead, and the route step -------------------------------------------
 @_jit
 def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, rp, cp,
-              d_e=0.0, d_off=0.0, d_lane=0.0):
+              d_e=0.0, d_off=0.0):
     """What the cars ask of the ego's speed on its path, and their lateral force at the ego.
 
     Each car's field (`crossing_eta`) is evaluated at the ego and on the path ahead (samples
@@ -1553,8 +1545,7 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
     away along it; a car crossing or coming towards the point asks the ego to stop short of it,
     since braking cannot undo the car's own approach). Cars behind
     the ego on its own path (followers) are left out. The ego drives at offset d_off [m] across
-    the path (`pass_offset`, or in the lane beside the path's at d_lane: `route_lane`; now at
-    d_e): each sample is judged with the ego that far across, and its own path is its lane's. A
+    the path (`pass_offset`; now at d_e): each sample is judged with the ego that far across. A
     standing car whose field covers a sample but whose footprint leaves `pass_clearance_m`
     beside the ego where the ego comes beside it (on its way from d_e, `pass_profile`; within a
     car's length of it, the ego's footprint turned as it is now) is passed: it asks the ego
@@ -1578,7 +1569,7 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
         ovx, ovy = obs[i, 3] + evx, obs[i, 4] + evy
         o_heading = math.atan2(obs[i, 6], obs[i, 5])
         j_i, s_i, d_i = path_coords(ox, oy, path, -1)
-        on_path = abs(d_i - d_lane) < path[j_i, PATH_WIDTH]
+        on_path = abs(d_i) < path[j_i, PATH_WIDTH]
         if s_i < s_e and on_path:
             continue  # a follower on the ego's own path
         _, _, along, across = in_frame(ox, oy, ovx, ovy, ox, oy, path[j_i, PATH_COS],
@@ -1669,60 +1660,6 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
 
 
 @_jit
-def route_lane(obs, path, j_e, s_e, d_e, v_s, v_max, st, fp, cp):
-    """The offset across the path [m] of the lane the ego drives in on a route whose lanes have
-    a lane beside them the whole way (`PATH_SIDE_NEG_D`, `PATH_SIDE_POS_D`; 0, the route's own
-    lane, where they have none), chosen as on a highway: each car placed on the path (s, d), the
-    leader and follower of each lane (`neighbours`), a change to a lane that lets the ego drive
-    `lane_gain_mps` faster (`free_speed` within v_max [m/s]) when its checks pass (`is_safe`),
-    at most every `lane_change_cooldown_s`; a change under way (the ego, at d_e [m], more than
-    `ROUTE_IN_LANE_M` from its new lane's centre) whose checks fail (as a change under way:
-    `committed`) goes back. The lane is kept in the state's `target` (0, 1, 2: the negative side,
-    the path's lane, the positive side), the lane a change left in `origin`."""
-    lane_d = np.array([path[j_e, PATH_SIDE_NEG_D], 0.0, path[j_e, PATH_SIDE_POS_D]])
-    if not cp.lane_change or (math.isnan(lane_d[0]) and math.isnan(lane_d[2])):
-        st.target = ROUTE_OWN_LANE
-        return 0.0
-    if not 0 <= st.target < 3:
-        st.target = ROUTE_OWN_LANE
-    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
-    obs_sd = np.full((obs.shape[0] - 1, 2), -np.inf)  # absent rows: in no lane
-    obs_v = np.zeros((obs.shape[0] - 1, 2))
-    for i in range(1, obs.shape[0]):
-        if not is_present(obs, i):
-            continue
-        j_i, s_i, d_i = path_coords(obs[i, 1] + ex, obs[i, 2] + ey, path, -1)
-        vx, vy = obs[i, 3] + evx, obs[i, 4] + evy
-        c, sn = path[j_i, PATH_COS], path[j_i, PATH_SIN]
-        obs_sd[i - 1, 0], obs_sd[i - 1, 1] = s_i, d_i
-        obs_v[i - 1, 0], obs_v[i - 1, 1] = vx * c + vy * sn, -vx * sn + vy * c
-    present = np.empty(3, dtype=np.bool_)
-    for k in range(3):
-        present[k] = not math.isnan(lane_d[k])
-        if not present[k]:
-            lane_d[k] = ROUTE_NO_LANE_D  # no car is in it
-    nb = neighbours(s_e, lane_d, obs_sd, obs_v, path[j_e, PATH_WIDTH], fp)
-    current, origin = st.target, st.origin
-    if 0 <= origin < 3 and abs(d_e - lane_d[current]) > ROUTE_IN_LANE_M:  # a change under way
-        if not is_safe(nb, v_s, cp, True)[current]:
-            st.target, st.origin = origin, NO_LANE
-        return lane_d[st.target]
-    st.origin = NO_LANE
-    if st.t_s - st.last_change_t_s < cp.lane_change_cooldown_s:
-        return lane_d[current]
-    safe = is_safe(nb, v_s, cp, False)
-    value = free_speed(nb, v_max, cp)
-    best = current
-    for side in (current - 1, current + 1):
-        if 0 <= side < 3 and present[side] and safe[side] and (
-                value[side] > value[best] + cp.lane_gain_mps):
-            best = side
-    if best != current:
-        st.target, st.origin, st.last_change_t_s = best, current, st.t_s
-    return lane_d[st.target]
-
-
-@_jit
 def route_frame(obs, path, hint, fp, cp):
     """The ego of an observation on a path table: its nearest sample j_e (searched around
     `hint`, see `path_coords`), s_e, d_e [m], the path heading there h_e [rad], its velocity
@@ -1757,9 +1694,8 @@ def route_plan(obs, path, hint, dt, fp, rp, cp):
 def route_step(obs, path, config, state, field, road, controller):
     """The whole policy step on a route's path table (`route.Route.table`): the ego's place on
     the path, the cars' conflicts on it (`conflicts`), the desired speed (`route_speed`), the
-    commands. The ego keeps the route's lane but where a lane runs beside it the whole way
-    (`route_lane`); it moves across within its lane to pass cars that stand beside its path
-    (`pass_offset`). Returns a `StepResult`'s fields
+    commands. The ego keeps the route's lane (no lane changes); it moves across within it to
+    pass cars that stand beside its path (`pass_offset`). Returns a `StepResult`'s fields
     as a plain tuple (`entry_result`; lane 0, `BAD_OBSERVATION` when `obs` is not `readable`,
     the state then untouched)."""
     if not readable(obs):
@@ -1770,14 +1706,9 @@ def route_step(obs, path, config, state, field, road, controller):
     speed = math.sqrt(obs[0, 3] * obs[0, 3] + obs[0, 4] * obs[0, 4])
     j_e, s_e, d_e, h_e, v_s, v_d, j_end, v_des, t_at, v_at = route_plan(
         obs, path, st.path_index, cf.dt_s, fp, rp, cp)
-    # the lane beside the path's where the route has one and it is faster (`route_lane`); a
-    # standing car is passed only in the path's own lane (`pass_offset`)
-    d_lane = route_lane(obs, path, j_e, s_e, d_e, v_s, v_des, st, fp, cp)
-    d_off = d_lane if d_lane != 0.0 else pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at,
-                                                     cf.shape, fp, rp, cp, h_e)
+    d_off = pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, cf.shape, fp, rp, cp, h_e)
     push, need, force_d, nearest, v_cap = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
-                                                    t_at, v_at, cf.shape, fp, rp, cp, d_e, d_off,
-                                                    d_lane)
+                                                    t_at, v_at, cf.shape, fp, rp, cp, d_e, d_off)
     need = min(need, road_end_need(path, j_e, j_end, s_e, v_s, fp, cp))
     # b_max at most: no emergency braking on a route yet (it made the circle leave the
     # roundabout's ring in 4 more of 100 episodes, for no fewer collisions: docs/results.md)
@@ -1787,12 +1718,8 @@ def route_step(obs, path, config, state, field, road, controller):
     # passing, the edge barrier starts PASS_TRACKING_M beyond the offset's reach: its gain,
     # meant for speed, swings the heading at the pass speed, and the tail with it
     edge = path[j_e, PATH_WIDTH] / 2
-    if d_off != 0.0 and d_lane == 0.0:  # and no closer to the ego's side than the edge margin
+    if d_off != 0.0:  # and no closer to the ego's side than the edge margin
         edge = max(edge, abs(d_off) + fp.width_m / 2 + rp.edge_margin_m) + PASS_TRACKING_M
-    # the road's edges: beyond the lanes beside the path's, where it has them
-    side_neg, side_pos = path[j_e, PATH_SIDE_NEG_D], path[j_e, PATH_SIDE_POS_D]
-    d_min = -edge if math.isnan(side_neg) else side_neg - path[j_e, PATH_WIDTH] / 2
-    d_max = edge if math.isnan(side_pos) else side_pos + path[j_e, PATH_WIDTH] / 2
     if path[j_e, PATH_BRIDGE] > 0.0:
         # a bridge lies off both lanes it joins: an offset beyond the lane's own room
         # (`pass_edge_margin_m` < `edge_margin_m`) waits until the ego is on the next lane
@@ -1811,7 +1738,7 @@ def route_step(obs, path, config, state, field, road, controller):
         heading_ff = curve_heading_feedforward(
             path, j_e, s_ahead, steer_speed, cf.vehicle_length_m, cf.dt_s,
             cp) if cp.route_curve_feedforward else 0.0
-        steer = steering_command(d_e, d_off, force_d, d_min, d_max, speed, heading,
+        steer = steering_command(d_e, d_off, force_d, -edge, edge, speed, heading,
                                  path_heading_at(path, j_e, s_ahead), st.steering_rad, cf.dt_s,
                                  cf.vehicle_length_m, fp, rp, cp, heading_ff=heading_ff)
     st.steering_rad = steer

@@ -59,3 +59,13 @@ def test_a_bench_is_set_beside_the_arrivable_seeds_of_each_episode_length():
         "unarrivable",
         "x, 25 s: arrived in 1 of the 2 seeds arrivable (50 %), and in 1 the bound calls "
         "unarrivable"]
+
+
+def test_the_u_turns_arrival_is_the_road_past_it():
+    """u-turn-v0: the route keeps the ego's start lane (the inner one), and arrival is on the
+    road past the U-turn, 128 m + pi x 20 m along it; the traffic is recorded without the ego."""
+    from apf_highway.tools.crossing_oracle import record_traffic
+
+    traffic = record_traffic("u-turn-v0", 2000, 1.0)
+    assert traffic.goal_s_m - traffic.s0_m == pytest.approx(128.0 + np.pi * 20.0, abs=1.5)
+    assert len(traffic.frames) == 16 and all(len(f) == 6 for f in traffic.frames)

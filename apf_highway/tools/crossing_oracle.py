@@ -1,4 +1,5 @@
-"""How early could any driver arrive on intersection-v0 and roundabout-v0? A bound per seed.
+"""How early could any driver arrive on intersection-v0, roundabout-v0 and u-turn-v0? A bound
+per seed.
 
 The traffic is recorded without the ego: after the reset (which places the ego and plans its
 route, `route.plan`) the ego is taken off the road, and the env steps its other cars to the end
@@ -18,7 +19,8 @@ which an ego with these abilities arrives:
   metres apart at all of the frame's simulation frames;
 - arrived as the episodes count it (`metrics.MetricsRecorder`), at the first path sample where
   highway-env's nearest lane says so: intersection-v0, 25 m into the exit road
-  (`has_arrived`); roundabout-v0, on the route's last road (the planned exit).
+  (`has_arrived`); roundabout-v0 and u-turn-v0, on the route's last road (the planned exit,
+  the road past the U-turn; u-turn-v0's route keeps its start lane, the inner one).
 
 A seed the search cannot arrive in is one that no driver within those abilities completes in
 time without a car giving way to it. Prints each seed's earliest arrival [s] (or "none"), then
@@ -63,7 +65,7 @@ its nearest)."""
 DISC_OFFSETS_M = (-5.0 / 3.0, 0.0, 5.0 / 3.0)
 DISC_RADIUS_M = 1.3
 """Three discs along a 5 m x 2 m box cover it: radius sqrt(0.83^2 + 1^2) [m]."""
-ARRIVAL_ENVS = ("intersection-v0", "roundabout-v0")
+ARRIVAL_ENVS = ("intersection-v0", "roundabout-v0", "u-turn-v0")
 
 
 @dataclass(frozen=True)
