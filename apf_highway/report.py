@@ -36,7 +36,14 @@ import html
 import re
 from pathlib import Path
 
-from apf_highway.compare import DEFAULT_BASELINE, compared_metric, load_rows, paired_comparisons
+from apf_highway.compare import (
+    CONTINUOUS,
+    DEFAULT_BASELINE,
+    EVENTS,
+    compared_metric,
+    load_rows,
+    paired_comparisons,
+)
 from apf_highway.errors import UsageError
 from apf_highway.exports import (
     FLAGS,
@@ -343,6 +350,10 @@ def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) ->
     if kind == "twins":
         return twins_markdown(rows)
     metrics = tuple(filters["metrics"].split(",")) if "metrics" in filters else PAIRED_METRICS
+    unknown = [m for m in metrics if m not in CONTINUOUS + EVENTS]
+    if unknown:  # one that does not apply to these envs is left out; a misspelt one is refused
+        raise UsageError(f"metrics={','.join(unknown)}: no such paired metric; valid: "
+                         f"{', '.join(CONTINUOUS + EVENTS)}")
     baseline = filters.get("baseline", DEFAULT_BASELINE)
     if kind == "settings":
         return settings_markdown(rows, metrics)

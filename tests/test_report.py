@@ -53,6 +53,9 @@ def test_a_highway_table_shows_no_arrival_and_a_route_table_does(tmp_path):
     assert "arrived" in exit_.splitlines()[0] and "overtook" not in exit_
     paired = report.table("paired", report.folder_rows(tmp_path / "highway"))
     assert "arrived" not in paired.splitlines()[0]
+    with pytest.raises(UsageError, match="metrics=offroad: no such paired metric"):
+        report.table("paired", report.folder_rows(tmp_path / "highway"),
+                     {"metrics": "score,offroad"})
 
 
 @pytest.mark.parametrize("spec, message", [("wide docs/highway", "is not 'KIND FOLDER"),
