@@ -425,6 +425,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupted() -> int:
+    print("apf-highway: interrupted; finished episodes are kept", file=sys.stderr)
+    return 130
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; SIGINT and SIGTERM stop it in any phase with exit 130 (`signals`), the
     episodes finished by then kept."""
@@ -441,9 +446,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"apf-highway: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print("apf-highway: interrupted; finished episodes are kept", file=sys.stderr)
-        return 130
+        return _interrupted()
     except Exception as exc:  # noqa: BLE001 - one line, not a traceback
+        if signals.interrupted():  # the interrupt, as the code it cut reported it
+            return _interrupted()
         print(f"apf-highway: {type(exc).__name__}: {exc}", file=sys.stderr)
         if os.environ.get("APF_HIGHWAY_DEBUG"):
             raise

@@ -22,6 +22,8 @@ _holds = 0
 """How many `held()` blocks (and the held state from `install` to `release`) are open."""
 _pending: int | None = None
 """The signal noted while held, if any."""
+_raised = False
+"""Whether a signal has been raised as `KeyboardInterrupt` since `install`."""
 
 
 def _handler(signum: int, _frame) -> None:
@@ -29,13 +31,26 @@ def _handler(signum: int, _frame) -> None:
     if _holds:
         _pending = signum
         return
+    _interrupt(signum)
+
+
+def _interrupt(signum: int) -> None:
+    global _raised
+    _raised = True
     raise KeyboardInterrupt(f"signal {signum}")
+
+
+def interrupted() -> bool:
+    """Whether a signal was raised since `install`: an error that follows it may be the
+    interrupt itself, turned into another exception by the code it cut (a C extension's module
+    initialisation reports `ImportError: initialization failed`)."""
+    return _raised
 
 
 def install() -> None:
     """Handle SIGINT and SIGTERM here, held until `release`."""
-    global _holds, _pending
-    _holds, _pending = 1, None
+    global _holds, _pending, _raised
+    _holds, _pending, _raised = 1, None, False
     for signum in HANDLED:
         signal.signal(signum, _handler)
 
@@ -58,7 +73,7 @@ def check() -> None:
     global _pending
     if _pending is not None:
         signum, _pending = _pending, None
-        raise KeyboardInterrupt(f"signal {signum}")
+        _interrupt(signum)
 
 
 @contextlib.contextmanager

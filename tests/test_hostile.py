@@ -394,3 +394,29 @@ def test_experiments_of_one_episode_per_row():
     with pytest.raises(UsageError, match="repeats the value 0.4"):
         load_experiment(None, {"set": {"field.kv": "0.4,0.40"}})
     assert Experiment(seeds=(0,)).size() == 5
+
+
+def test_an_error_an_interrupt_turned_into_is_still_exit_130(monkeypatch, capsys):
+    """A signal that cuts a C extension's module initialisation comes out as `ImportError:
+    initialization failed`: after a signal, any error is the interrupt (exit 130, one line); an
+    error with no signal before it stays exit 1."""
+    from types import SimpleNamespace
+
+    from apf_highway import cli, signals
+
+    def cut_import(_args):
+        try:
+            signals._handler(signal.SIGINT, None)
+        except KeyboardInterrupt:
+            raise ImportError("initialization failed") from None
+
+    def failing(_args):
+        raise ImportError("initialization failed")
+
+    for command, code in ((failing, 1), (cut_import, 130)):
+        signals.install()
+        monkeypatch.setattr(cli, "build_parser", lambda c=command: SimpleNamespace(
+            parse_args=lambda _argv, c=c: SimpleNamespace(func=c)))
+        assert cli.main([]) == code
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and ("interrupted" in err) == (code == 130)
