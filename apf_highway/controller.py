@@ -36,6 +36,7 @@ from collections.abc import Callable
 import numpy as np
 
 from apf_highway import fields, route, step
+from apf_highway.commit import GapAcceptance
 from apf_highway.errors import UsageError
 from apf_highway.params import FieldParams, Params
 from apf_highway.scene import (
@@ -111,6 +112,7 @@ class APFController:
         self.state = step.initial_state()
         self.tracker: LaneTracker | None = None
         self.route: route.Route | None = None
+        self.gap_acceptance: GapAcceptance | None = None  # on a route with routes.commit
         self._last: Decision | tuple | None = None
 
     @property
@@ -135,6 +137,10 @@ class APFController:
                 f"{HOW_TO_CONFIGURE}")
         self.tracker = LaneTracker(core.road.network, route.goal_lane(core))
         self.route = route.plan(core)
+        self.gap_acceptance = (GapAcceptance(core.road.network, self.route, self.params,
+                                             float(core.vehicle.LENGTH),
+                                             1.0 / core.config["policy_frequency"])
+                               if self.route is not None and self.params.routes.commit else None)
         self.longitudinal, self.lateral = action.longitudinal, action.lateral
         self.accel_range = action.acceleration_range
         self.steer_range = action.steering_range
@@ -187,6 +193,8 @@ class APFController:
     def _route_act(self, obs: np.ndarray, readable: bool) -> tuple[float, float]:
         result = None
         if readable:
+            if self.gap_acceptance is not None:
+                obs = self.gap_acceptance.observe(obs, math.isfinite(self.conflict_m))
             result = step.StepResult._make(step.route_step(obs, self.route.table, self.config,
                                                            self.state, *self._records))
         if result is None or result.lane < 0:

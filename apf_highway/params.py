@@ -352,6 +352,16 @@ class RouteParams(_Validated):
                             "its speed loop drives it) gets there, up to this far ahead in time "
                             "(step.clear_by_then); 0 = judged where the car is now [s]",
         tune=SearchRange(1.0, 6.0))
+    # route: gap acceptance (commit.GapAcceptance): while a conflict holds the ego, it
+    # commits to going through when every car, predicted along its lanes, keeps commit_gap_m
+    # to it on its way; committed, it sees only cars ahead on its path and cars about to touch
+    commit: bool = False
+    commit_gap_m: float = _p(0.5, 0.0, 10.0, doc="route: the gap between footprint discs every "
+                                                "car's lane prediction keeps to the ego's way "
+                                                "through for it to commit [m]")
+    commit_band_mps2: float = _p(0.5, 0.0, 10.0, doc="route: a car's predicted place spans "
+                                                    "braking to accelerating at this about its "
+                                                    "speed [m/s^2]")
     lateral_accel_max_mps2: float = _p(4.0, 0.0, 20.0, strict=True,
                                        doc="route: a curve's speed keeps v^2 x curvature under "
                                            "this [m/s^2]")

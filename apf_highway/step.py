@@ -1746,3 +1746,197 @@ def route_step(obs, path, config, state, field, road, controller):
     st.conflict_m = nearest
     st.t_s += cf.dt_s
     return entry_result(StepResult(0, accel, steer, 0))
+
+
+# --- routes, 6: gap acceptance (`commit.GapAcceptance`) ------------------------------------------
+DISC_OFFSETS_M = (-5.0 / 3.0, 0.0, 5.0 / 3.0)
+DISC_RADIUS_M = 1.3
+"""Three discs along a 5 m x 2 m box cover it: radius sqrt(0.83^2 + 1^2) [m]."""
+
+
+@_jit
+def path_discs(path, s_at):
+    """Disc centres (len(s_at), 3, 2) [m] of the ego's box on a path table at the arc lengths
+    `s_at` [m] (non-decreasing), position and heading interpolated between samples."""
+    out = np.empty((s_at.shape[0], 3, 2))
+    n, j = path.shape[0], 0
+    for k in range(s_at.shape[0]):
+        while j + 2 < n and path[j + 1, PATH_S] <= s_at[k]:
+            j += 1
+        w = (s_at[k] - path[j, PATH_S]) / max(path[j + 1, PATH_S] - path[j, PATH_S], TINY_M)
+        w = min(max(w, 0.0), 1.0)
+        x = path[j, PATH_X] + w * (path[j + 1, PATH_X] - path[j, PATH_X])
+        y = path[j, PATH_Y] + w * (path[j + 1, PATH_Y] - path[j, PATH_Y])
+        turn = wrap_to_pi(path[j + 1, PATH_HEADING] - path[j, PATH_HEADING])
+        h = path[j, PATH_HEADING] + w * turn
+        for q in range(3):
+            out[k, q, 0] = x + DISC_OFFSETS_M[q] * math.cos(h)
+            out[k, q, 1] = y + DISC_OFFSETS_M[q] * math.sin(h)
+    return out
+
+
+@_jit
+def along_path(path, x, y, heading, tol_rad):
+    """(arc length [m], whether a car at (x, y) [m] heading `heading` [rad] drives along the
+    path there: within its sample's half lane width across, heading within tol_rad)."""
+    j, s, d = path_coords(x, y, path, -1)
+    h = path_heading_at(path, max(j - 1, 0), s)
+    return s, abs(wrap_to_pi(heading - h)) < tol_rad and abs(d) < path[j, PATH_WIDTH] / 2
+
+
+@_jit
+def commit_plan(s_path, v_allowed, s0, v0, end_s, a_max, k_speed, dt, horizon_s):
+    """The ego's way through as its speed loop drives it (min(a_max, k_speed (v_top - v)),
+    v_top the allowed speed at its arc length, stepped at dt / 2 [s]) from s0 [m] at v0 [m/s]:
+    the arc length [m] at every dt [s] from 0 until past end_s [m]; empty when that takes
+    over horizon_s [s]."""
+    n_max = int(horizon_s / dt) + 2
+    out = np.empty(n_max)
+    out[0] = s0
+    s, v, half = s0, max(v0, 0.0), dt / 2
+    n, j, last = 1, 0, s_path.shape[0] - 1
+    while s < end_s:
+        if n >= n_max:
+            return out[:0]
+        for _ in range(2):
+            while j + 1 < last and s_path[j + 1] <= s:
+                j += 1
+            w = min(max((s - s_path[j]) / max(s_path[j + 1] - s_path[j], TINY_M), 0.0), 1.0)
+            top = v_allowed[j] + w * (v_allowed[j + 1] - v_allowed[j])
+            v_next = max(v + min(a_max, k_speed * (top - v)) * half, 0.0)
+            s += 0.5 * (v + v_next) * half
+            v = v_next
+        out[n] = s
+        n += 1
+    return out[:n]
+
+
+@_jit
+def car_way_gap(x, y, heading, speed, mine, dt, band, floor_m, tol_rad, match_m, slack_m,
+                lane_xy, lane_heading, lane_limit, sample_lane, lane_first, lane_chains,
+                chain_first, chain_len, chain_samples):
+    """The smallest gap [m] between the discs of a car at (x, y) [m] heading `heading` [rad]
+    at `speed` [m/s], wherever its lanes may take it (`commit.LaneMap`: each lane it may be
+    on, each branch, anywhere from braking to accelerating at `band` [m/s^2], up to the
+    larger of its speed and its lane's limit), and the ego's discs `mine` (times every dt [s],
+    3, 2) [m] at the same times; -inf when the car is on no lane (no prediction), inf when no
+    branch reaches that far. It returns as soon as a gap under floor_m [m] is found."""
+    n_lanes = lane_first.shape[0]
+    best_d2 = np.full(n_lanes, np.inf)
+    best_k = np.full(n_lanes, -1)
+    nearest = np.inf
+    within2 = (match_m + slack_m) ** 2  # no sample farther can be matched
+    for k in range(lane_xy.shape[0]):
+        dx, dy = lane_xy[k, 0] - x, lane_xy[k, 1] - y
+        d2 = dx * dx + dy * dy
+        if d2 > within2 or abs(wrap_to_pi(lane_heading[k] - heading)) > tol_rad:
+            continue
+        lane = sample_lane[k]
+        if d2 < best_d2[lane]:
+            best_d2[lane], best_k[lane] = d2, k
+        nearest = min(nearest, d2)
+    if nearest > match_m * match_m:
+        return -np.inf
+    reach2 = (math.sqrt(nearest) + slack_m) ** 2
+    a = max(band, 1e-9)
+    gap = np.inf
+    for lane in range(n_lanes):
+        if best_d2[lane] > reach2:
+            continue
+        at = best_k[lane] - lane_first[lane]
+        cap = max(speed, lane_limit[best_k[lane]])
+        t_up, t_stop = (cap - speed) / a, speed / a
+        for c in range(lane_chains[lane, 0], lane_chains[lane, 0] + lane_chains[lane, 1]):
+            for t_i in range(mine.shape[0]):
+                t = t_i * dt
+                if t < t_up:
+                    fast = speed * t + a * t * t / 2
+                else:
+                    fast = speed * t_up + a * t_up * t_up / 2 + cap * (t - t_up)
+                slow = speed * t - a * t * t / 2 if t < t_stop else speed * t_stop / 2
+                for p in range(5):  # the band's points, slowest to fastest
+                    step = at + int(round(slow + (fast - slow) * p / 4))
+                    if step >= chain_len[c]:
+                        continue
+                    k = chain_samples[chain_first[c] + step]
+                    centre = math.hypot(mine[t_i, 1, 0] - lane_xy[k, 0],
+                                        mine[t_i, 1, 1] - lane_xy[k, 1])
+                    if centre - 2 * DISC_OFFSETS_M[2] - 2 * DISC_RADIUS_M >= gap:
+                        continue  # no disc pair of these two boxes is nearer than the gap so far
+                    ch, sh = math.cos(lane_heading[k]), math.sin(lane_heading[k])
+                    for q in range(3):
+                        qx = lane_xy[k, 0] + DISC_OFFSETS_M[q] * ch
+                        qy = lane_xy[k, 1] + DISC_OFFSETS_M[q] * sh
+                        for r in range(3):
+                            d = math.hypot(mine[t_i, r, 0] - qx, mine[t_i, r, 1] - qy)
+                            gap = min(gap, d - 2 * DISC_RADIUS_M)
+                    if gap < floor_m:
+                        return gap
+    return gap
+
+
+@_jit
+def way_clear(obs, path, way, s_e, dt, band, gap_m, tol_rad, match_m, slack_m, lane_xy,
+              lane_heading, lane_limit, sample_lane, lane_first, lane_chains, chain_first,
+              chain_len, chain_samples):
+    """Whether every car of an ego-relative observation keeps gap_m [m] between its discs and
+    the ego's on the ego's way through `way` (its arc lengths every dt [s], `commit_plan`)
+    wherever its lanes may take it (`car_way_gap`); cars behind the ego on its path, and cars
+    too far to get near the way in time, are left out."""
+    mine = path_discs(path, way)
+    duration = dt * (way.shape[0] - 1)
+    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
+    reach = 0.0
+    for k in range(way.shape[0]):
+        reach = max(reach, math.hypot(mine[k, 1, 0] - ex, mine[k, 1, 1] - ey))
+    for i in range(1, obs.shape[0]):
+        if not is_present(obs, i):
+            continue
+        x, y = obs[i, 1] + ex, obs[i, 2] + ey
+        speed = math.hypot(obs[i, 3] + evx, obs[i, 4] + evy)
+        heading = math.atan2(obs[i, 6], obs[i, 5])
+        if math.hypot(x - ex, y - ey) > (speed + band * duration) * duration + reach + 10.0:
+            continue  # it cannot get near the way in time
+        s_car, along = along_path(path, x, y, heading, tol_rad)
+        if along and s_car < s_e:
+            continue  # behind the ego on its path: it follows the ego
+        if car_way_gap(x, y, heading, speed, mine, dt, band, gap_m, tol_rad, match_m, slack_m,
+                       lane_xy, lane_heading, lane_limit, sample_lane, lane_first, lane_chains,
+                       chain_first, chain_len, chain_samples) < gap_m:
+            return False
+    return True
+
+
+@_jit
+def committed_view(obs, path, s_e, s_soon, dt, tol_rad, standing_mps):
+    """The observation a committed ego steps on: a copy of `obs` with every car marked absent
+    but those ahead on its path (followed), those slower than standing_mps [m/s] (a wreck
+    never moves on: the route step passes it or holds) and those whose straight line at their
+    velocity touches the ego's discs on its way `s_soon` (its arc lengths every dt [s] for the
+    next moments) [m]."""
+    out = obs.copy()
+    mine = path_discs(path, s_soon)
+    ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
+    for i in range(1, obs.shape[0]):
+        if not is_present(obs, i):
+            continue
+        x, y = obs[i, 1] + ex, obs[i, 2] + ey
+        vx, vy = obs[i, 3] + evx, obs[i, 4] + evy
+        if math.hypot(vx, vy) < standing_mps:
+            continue  # standing: judged as the route step judges every standing car
+        heading = math.atan2(obs[i, 6], obs[i, 5])
+        s_car, along = along_path(path, x, y, heading, tol_rad)
+        if along and s_car > s_e:
+            continue  # ahead on the path: followed
+        ch, sh = math.cos(heading), math.sin(heading)
+        touch = False
+        for k in range(s_soon.shape[0]):
+            cx, cy = x + vx * k * dt, y + vy * k * dt
+            for q in range(3):
+                for r in range(3):
+                    d = math.hypot(mine[k, r, 0] - cx - DISC_OFFSETS_M[q] * ch,
+                                   mine[k, r, 1] - cy - DISC_OFFSETS_M[q] * sh)
+                    touch = touch or d < 2 * DISC_RADIUS_M
+        if not touch:
+            out[i, 0] = 0.0
+    return out
