@@ -51,7 +51,16 @@ from apf_highway.compare import load_rows
 from apf_highway.errors import UsageError
 from apf_highway.highway import default_config, make_env
 from apf_highway.params import Params
-from apf_highway.step import PATH_CURVATURE, PATH_HEADING, PATH_S, PATH_SPEED_LIMIT, PATH_X, PATH_Y
+from apf_highway.step import (
+    DISC_OFFSETS_M,
+    DISC_RADIUS_M,
+    PATH_CURVATURE,
+    PATH_HEADING,
+    PATH_S,
+    PATH_SPEED_LIMIT,
+    PATH_X,
+    PATH_Y,
+)
 
 FRAME_S = 0.2
 """The search's frame [s]."""
@@ -62,9 +71,6 @@ S_STEP_M = V_STEP_MPS * FRAME_S
 FREE_STEP_M = 0.2
 """The arc-length grid on which cells are tested against the cars [m] (each search cell takes
 its nearest)."""
-DISC_OFFSETS_M = (-5.0 / 3.0, 0.0, 5.0 / 3.0)
-DISC_RADIUS_M = 1.3
-"""Three discs along a 5 m x 2 m box cover it: radius sqrt(0.83^2 + 1^2) [m]."""
 ARRIVAL_ENVS = ("intersection-v0", "roundabout-v0", "u-turn-v0")
 
 
@@ -133,7 +139,7 @@ def arrival_s(core, planned, s0_m: float) -> float:
     return float(planned.end_s_m)
 
 
-def _discs(x, y, heading) -> np.ndarray:
+def discs(x, y, heading) -> np.ndarray:
     """(..., 3, 2) disc centres of boxes at x, y [m] with `heading` [rad]."""
     offsets = np.array(DISC_OFFSETS_M)
     c, s = np.cos(heading)[..., None], np.sin(heading)[..., None]
@@ -148,7 +154,7 @@ def free_along(traffic: Traffic, s_grid: np.ndarray, frame_cars: list, gap_m: fl
     x = np.interp(s_grid, path[:, PATH_S], path[:, PATH_X])
     y = np.interp(s_grid, path[:, PATH_S], path[:, PATH_Y])
     h = np.interp(s_grid, path[:, PATH_S], np.unwrap(path[:, PATH_HEADING]))
-    ego = _discs(x, y, h)  # (ns, 3, 2)
+    ego = discs(x, y, h)  # (ns, 3, 2)
     reach = 2 * DISC_RADIUS_M + gap_m
     free = np.ones(s_grid.size, dtype=bool)
     for cars in frame_cars:
@@ -159,7 +165,7 @@ def free_along(traffic: Traffic, s_grid: np.ndarray, frame_cars: list, gap_m: fl
         rows, cols = np.nonzero(near)
         if rows.size == 0:
             continue
-        theirs = _discs(cars[cols, 0], cars[cols, 1], cars[cols, 2])  # (np, 3, 2)
+        theirs = discs(cars[cols, 0], cars[cols, 1], cars[cols, 2])  # (np, 3, 2)
         d = np.linalg.norm(ego[rows][:, :, None, :] - theirs[:, None, :, :], axis=-1)
         hit = (d < reach).any(axis=(1, 2))
         free[rows[hit]] = False
