@@ -37,6 +37,9 @@ def draw_overlay(frame: np.ndarray, env, driver, label: str) -> np.ndarray:
     surface = core.viewer.sim_surface
     for each in getattr(driver, "drivers", [driver])[::-1]:
         decision = _draw_fields(draw, surface, each)
+    gap = getattr(getattr(driver, "drivers", [driver])[0], "gap_acceptance", None)
+    if gap is not None and gap.committed:  # the route step sees only the cars it must
+        label += "  committed"
     return _panel(image, draw, core, decision, label)
 
 
