@@ -21,8 +21,10 @@ it (`step.straight_step`), so a policy step is one call into compiled code. On a
 destination the ego drives a route instead (`route`, `step.route_step`): each car's field is
 evaluated on the path ahead, where the car is and where it will be when the ego gets there, and
 the cars whose field covers it ask the ego to hold short of the conflict; it keeps the route's
-lane and stops before the road's end. (Written with numpy
-calls, the same maths cost ~400 us a step, numpy's per-call overhead far above the work.)
+lane and stops before the road's end. With `routes.commit` a gap acceptance (`commit`) may
+commit the ego to a gap first and show the step only the cars it must still not touch.
+(Written with numpy calls, the same maths cost ~400 us a step, numpy's per-call overhead far
+above the work.)
 `APFController` is the Python face: the episode's config and state records, the road network,
 the action layout, and the step's `Decision` for videos.
 """
