@@ -19,9 +19,8 @@ field that covers its path.
 
 A car matched to no lane, or a car whose prediction cannot be made, refuses the gap: a wrong
 prediction can only make the ego wait. Cars behind the ego on its own path are left out (they
-follow it). The plan, the check and the committed view are compiled (`step.commit_plan`,
-`step.way_clear`, `step.committed_view`); the check runs only on the steps where a conflict
-holds the ego.
+follow it). Each step is one compiled call (`step.gap_step`: `commit_plan`, `way_clear`,
+`committed_view`); the check runs every CHECK_PERIOD_S while a conflict holds the ego.
 """
 
 from __future__ import annotations
@@ -171,35 +170,16 @@ class GapAcceptance:
                                self.k_speed, PLAN_DT_S, COMMIT_HORIZON_S)
         return way if way.size else None
 
-    def clear(self, obs: np.ndarray, s_e: float, v_e: float) -> bool:
-        """Whether every car of `obs` keeps `commit_gap_m` to the ego on its way through
-        (`step.way_clear`)."""
-        way = self.plan(s_e, v_e)
-        return way is not None and step.way_clear(obs, self.table, way, s_e, PLAN_DT_S,
-                                                  self.band, self.gap_m, *self.map.tables)
-
-    def seen(self, obs: np.ndarray, s_e: float, v_e: float) -> np.ndarray:
-        """The observation a committed ego steps on (`step.committed_view`): cars ahead on its
-        path, standing cars and cars whose straight line meets its way within IMMINENT_S
-        kept."""
-        t = np.arange(0.0, IMMINENT_S + 1e-9, PLAN_DT_S)
-        way = self.plan(s_e, v_e)
-        s_soon = s_e + v_e * t if way is None else np.interp(
-            t, PLAN_DT_S * np.arange(way.size), way)
-        return step.committed_view(obs, self.table, s_e, s_soon, PLAN_DT_S, MATCH_HEADING_RAD,
-                                   self.standing_mps)
-
     def observe(self, obs: np.ndarray, held: bool) -> np.ndarray:
-        """The observation for the route step this step: `obs` itself, or, committed, `seen`.
+        """The observation for the route step this step: `obs` itself, or, committed, the cars
+        it must still not touch (`step.committed_view`); one compiled call, `step.gap_step`.
         `held`: a conflict held or slowed the ego at the last step."""
-        s_e, _ = self.route.coords(obs[0, 1:3])
-        if s_e >= self.end_s:
-            self.committed = False
-            return obs
-        v_e = math.hypot(obs[0, 3], obs[0, 4])
         due = self.steps % self.check_every == 0
         self.steps += 1
-        if not self.committed and held and due and self.clear(obs, s_e, v_e):
-            self.committed = True
-            self.commits += 1
-        return self.seen(obs, s_e, v_e) if self.committed else obs
+        was = self.committed
+        out, self.committed = step.gap_step(
+            obs, self.table, self.v_allowed, self.end_s, held, due, was, self.a_max,
+            self.k_speed, PLAN_DT_S, COMMIT_HORIZON_S, IMMINENT_S, self.band, self.gap_m,
+            self.standing_mps, *self.map.tables)
+        self.commits += self.committed and not was
+        return out

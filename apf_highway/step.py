@@ -1941,3 +1941,34 @@ def committed_view(obs, path, s_e, s_soon, dt, tol_rad, standing_mps):
         if not touch:
             out[i, 0] = 0.0
     return out
+
+
+@_jit
+def gap_step(obs, path, v_allowed, end_s, held, due, committed, a_max, k_speed, dt, horizon_s,
+             look_s, band, gap_m, standing_mps, tol_rad, match_m, slack_m, lane_xy,
+             lane_heading, lane_limit, sample_lane, lane_first, lane_chains, chain_first,
+             chain_len, chain_samples):
+    """One step of the gap acceptance (`commit.GapAcceptance.observe`): (the observation the
+    route step reads, committed after this step). Past end_s [m] the ego is through and not
+    committed; before it, when `held` and `due` and not yet committed, it commits if
+    `way_clear` passes on its way through (`commit_plan`, every dt [s] within horizon_s [s]);
+    committed, the route step reads `committed_view` over the next look_s [s] of its way."""
+    j, s_e, _ = path_coords(obs[0, 1], obs[0, 2], path, -1)
+    if s_e >= end_s:
+        return obs, False
+    v_e = math.hypot(obs[0, 3], obs[0, 4])
+    s_path = path[:, PATH_S]
+    if not committed and held and due:
+        way = commit_plan(s_path, v_allowed, s_e, v_e, end_s, a_max, k_speed, dt, horizon_s)
+        committed = way.shape[0] > 0 and way_clear(
+            obs, path, way, s_e, dt, band, gap_m, tol_rad, match_m, slack_m, lane_xy,
+            lane_heading, lane_limit, sample_lane, lane_first, lane_chains, chain_first,
+            chain_len, chain_samples)
+    if not committed:
+        return obs, False
+    way = commit_plan(s_path, v_allowed, s_e, v_e, end_s, a_max, k_speed, dt, horizon_s)
+    n = int(round(look_s / dt)) + 1
+    s_soon = np.empty(n)
+    for k in range(n):
+        s_soon[k] = way[min(k, way.shape[0] - 1)] if way.shape[0] > 0 else s_e + v_e * (k * dt)
+    return committed_view(obs, path, s_e, s_soon, dt, tol_rad, standing_mps), True

@@ -88,8 +88,8 @@ def test_the_ego_commits_only_when_every_branch_keeps_the_gap(car_s, clear):
     cars = [(("o1", "ir1", 0), car_s, 8.0, "o3")] if car_s >= 0 else []
     env, obs, driver = _scene(cars, ego=(("o0", "ir0", 0), 85.0, 0.0))
     gap = driver.gap_acceptance
-    s0, _ = driver.route.coords(env.unwrapped.vehicle.position)
-    assert gap.clear(obs, s0, 0.0) is clear
+    gap.observe(np.asarray(obs, dtype=np.float64), True)
+    assert gap.committed is clear and gap.commits == int(clear)
     env.close()
 
 
@@ -98,8 +98,8 @@ def test_a_committed_ego_still_sees_the_car_ahead_on_its_path():
     across = (("o1", "ir1", 0), 30.0, 8.0, "o3")
     env, obs, driver = _scene([ahead, across], ego=(("o0", "ir0", 0), 62.0, 5.0))
     gap = driver.gap_acceptance
-    s0, _ = driver.route.coords(env.unwrapped.vehicle.position)
-    seen = gap.seen(obs, s0, 5.0)
+    gap.committed = True
+    seen = gap.observe(np.asarray(obs, dtype=np.float64), False)
     present = obs[1:, 0] > 0.5
     assert present.sum() == 2 and seen[1:, 0][present].sum() == 1
     kept = seen[1:][seen[1:, 0] > 0.5][0]
@@ -115,8 +115,8 @@ def test_a_committed_ego_still_sees_a_standing_car_beside_its_path():
     env.unwrapped.road.vehicles[1].heading += 1.0
     obs = env.unwrapped.observation_type.observe()
     gap = driver.gap_acceptance
-    s0, _ = driver.route.coords(env.unwrapped.vehicle.position)
-    assert gap.seen(obs, s0, 0.0)[1, 0] == 1.0
+    gap.committed = True
+    assert gap.observe(np.asarray(obs, dtype=np.float64), False)[1, 0] == 1.0
     env.close()
 
 
