@@ -45,6 +45,15 @@ def _p(default: float, lo: float | None = None, hi: float | None = None, *, stri
                                             "tune": tune, "shapes": shapes})
 
 
+@functools.cache
+def record_dtype(fields: tuple) -> np.dtype:
+    """One dtype object per record layout ((name, numpy type string) pairs): numba's dispatcher
+    types an argument by its dtype object fast only for the first object of a layout it met;
+    an equal dtype made again cost every compiled step about 3 us (a Params made after the
+    first default one: `straight_step` 7.1 against 3.9 us on one observation)."""
+    return np.dtype(list(fields))
+
+
 class _Validated:
     """Mixin: check every field against its metadata bounds after construction."""
 
@@ -71,8 +80,8 @@ class _Validated:
         """The parameters as a one-element numpy structured array with the same field names
         (float64 numbers, bool switches): the form compiled (numba) code reads cheaply."""
         fs = dataclasses.fields(self)
-        dtype = np.dtype([(f.name, np.bool_ if f.type in (bool, "bool") else np.float64)
-                          for f in fs])
+        dtype = record_dtype(tuple((f.name, "?" if f.type in (bool, "bool") else "<f8")
+                                   for f in fs))
         return np.array([tuple(getattr(self, f.name) for f in fs)], dtype=dtype)
 
     @property
@@ -435,7 +444,7 @@ class ControllerParams:
     def record(self) -> np.ndarray:
         """Every section's fields in one one-element structured array (see `_Validated.record`)."""
         parts = [section.record for section in self.sections]
-        dtype = np.dtype([d for part in parts for d in part.dtype.descr])
+        dtype = record_dtype(tuple(d for part in parts for d in part.dtype.descr))
         return np.array([tuple(v for part in parts for v in part[0].item())], dtype=dtype)
 
     @property

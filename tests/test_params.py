@@ -87,3 +87,12 @@ def test_the_controller_sections_read_as_one_record():
     assert same == params.controller and same.record.tobytes() == params.controller.record.tobytes()
     with pytest.raises(TypeError, match="no field 'kv'"):
         ControllerParams(kv=0.2)
+
+
+def test_every_params_shares_one_record_dtype_object_per_layout():
+    """numba types a record argument fast only by the dtype object it first met, so every
+    Params, overridden or not, hands the compiled step the same dtype objects."""
+    base, changed = Params(), Params().with_overrides({"routes.commit": True, "field.kv": 0.2})
+    assert changed.controller.values["commit"] and changed.field.values["kv"] == 0.2
+    for section in ("field", "road", "controller"):
+        assert getattr(base, section).record.dtype is getattr(changed, section).record.dtype
