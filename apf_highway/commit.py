@@ -176,6 +176,8 @@ class GapAcceptance:
         `held`: a conflict held or slowed the ego at the last step."""
         due = self.steps % self.check_every == 0
         self.steps += 1
+        if not (self.committed or (held and due)):
+            return obs  # nothing to check, nothing committed: what gap_step would return
         was = self.committed
         out, self.committed = step.gap_step(
             obs, self.table, self.v_allowed, self.end_s, held, due, was, self.a_max,
