@@ -162,14 +162,6 @@ class GapAcceptance:
         self.check_every = max(int(round(CHECK_PERIOD_S / dt_s)), 1)  # policy steps
         self.steps = 0
 
-    def plan(self, s0: float, v0: float) -> np.ndarray | None:
-        """The ego's way through from arc length s0 [m] at v0 [m/s]: its arc length [m] every
-        PLAN_DT_S [s] until past `end_s` (`step.commit_plan`), or None when that takes over
-        COMMIT_HORIZON_S."""
-        way = step.commit_plan(self.s, self.v_allowed, s0, v0, self.end_s, self.a_max,
-                               self.k_speed, PLAN_DT_S, COMMIT_HORIZON_S)
-        return way if way.size else None
-
     def observe(self, obs: np.ndarray, held: bool) -> np.ndarray:
         """The observation for the route step this step: `obs` itself, or, committed, the cars
         it must still not touch (`step.committed_view`); one compiled call, `step.gap_step`.

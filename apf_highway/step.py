@@ -1933,11 +1933,12 @@ def committed_view(obs, path, s_e, s_soon, dt, tol_rad, standing_mps):
         touch = False
         for k in range(s_soon.shape[0]):
             cx, cy = x + vx * k * dt, y + vy * k * dt
-            for q in range(3):
-                for r in range(3):
-                    d = math.hypot(mine[k, r, 0] - cx - DISC_OFFSETS_M[q] * ch,
-                                   mine[k, r, 1] - cy - DISC_OFFSETS_M[q] * sh)
-                    touch = touch or d < 2 * DISC_RADIUS_M
+            for q in range(9):
+                d = math.hypot(mine[k, q % 3, 0] - cx - DISC_OFFSETS_M[q // 3] * ch,
+                               mine[k, q % 3, 1] - cy - DISC_OFFSETS_M[q // 3] * sh)
+                touch = touch or d < 2 * DISC_RADIUS_M
+            if touch:
+                break
         if not touch:
             out[i, 0] = 0.0
     return out
@@ -1957,16 +1958,15 @@ def gap_step(obs, path, v_allowed, end_s, held, due, committed, a_max, k_speed, 
     if s_e >= end_s:
         return obs, False
     v_e = math.hypot(obs[0, 3], obs[0, 4])
-    s_path = path[:, PATH_S]
+    way = commit_plan(path[:, PATH_S], v_allowed, s_e, v_e, end_s, a_max, k_speed, dt,
+                      horizon_s)
     if not committed and held and due:
-        way = commit_plan(s_path, v_allowed, s_e, v_e, end_s, a_max, k_speed, dt, horizon_s)
         committed = way.shape[0] > 0 and way_clear(
             obs, path, way, s_e, dt, band, gap_m, tol_rad, match_m, slack_m, lane_xy,
             lane_heading, lane_limit, sample_lane, lane_first, lane_chains, chain_first,
             chain_len, chain_samples)
     if not committed:
         return obs, False
-    way = commit_plan(s_path, v_allowed, s_e, v_e, end_s, a_max, k_speed, dt, horizon_s)
     n = int(round(look_s / dt)) + 1
     s_soon = np.empty(n)
     for k in range(n):

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from apf_highway.commit import PLAN_DT_S, LaneMap
+from apf_highway import step
+from apf_highway.commit import COMMIT_HORIZON_S, PLAN_DT_S, LaneMap
 from apf_highway.controller import APFController
 from apf_highway.highway import staged_route_scene
 from apf_highway.params import Params
@@ -71,11 +72,15 @@ def test_the_way_through_from_a_stop_takes_the_speed_loops_time():
     env, obs, driver = _scene([], ego=(("o0", "ir0", 0), 85.0, 0.0))
     gap = driver.gap_acceptance
     s0, _ = driver.route.coords(env.unwrapped.vehicle.position)
-    way = gap.plan(s0, 0.0)
+    def plan(s_m):
+        return step.commit_plan(gap.s, gap.v_allowed, s_m, 0.0, gap.end_s, gap.a_max,
+                                gap.k_speed, PLAN_DT_S, COMMIT_HORIZON_S)
+
+    way = plan(s0)
     assert way[0] == s0 and way[-1] >= gap.end_s > way[-2] and np.all(np.diff(way) >= 0)
     # no faster than accelerating at a_max = 3 m/s^2 the whole way
     assert PLAN_DT_S * (way.size - 1) >= math.sqrt(2 * (gap.end_s - s0) / 3.0)
-    assert gap.plan(s0 - 200.0, 0.0) is None  # over the horizon
+    assert plan(s0 - 200.0).size == 0  # over the horizon
     env.close()
 
 

@@ -47,12 +47,11 @@ from apf_highway.bench import parse_seeds
 from apf_highway.compare import load_rows
 from apf_highway.driver import make_driver
 from apf_highway.errors import UsageError
+from apf_highway.fields import SHAPES
 from apf_highway.highway import default_config, make_env
 from apf_highway.metrics import MetricsRecorder
 from apf_highway.params import Params
 from apf_highway.tools.crossing_oracle import ARRIVAL_ENVS, DISC_RADIUS_M, against, discs
-
-SHAPES = ("focal-relative", "centred-ellipse", "circular", "focal-obstacle")
 
 
 @dataclass(frozen=True)
