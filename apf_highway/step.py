@@ -1821,7 +1821,9 @@ def car_way_gap(x, y, heading, speed, mine, dt, band, floor_m, tol_rad, match_m,
     on, each branch, anywhere from braking to accelerating at `band` [m/s^2], up to the
     larger of its speed and its lane's limit), and the ego's discs `mine` (times every dt [s],
     3, 2) [m] at the same times; -inf when the car is on no lane (no prediction), inf when no
-    branch reaches that far. It returns as soon as a gap under floor_m [m] is found."""
+    branch reaches that far. With floor_m [m] above -inf the caller asks only whether the gap
+    is under it: it returns at the first gap under it, and boxes that cannot come that near
+    are not measured (a gap returned at or over floor_m is then not the smallest)."""
     n_lanes = lane_first.shape[0]
     best_d2 = np.full(n_lanes, np.inf)
     best_k = np.full(n_lanes, -1)
@@ -1841,6 +1843,7 @@ def car_way_gap(x, y, heading, speed, mine, dt, band, floor_m, tol_rad, match_m,
     reach2 = (math.sqrt(nearest) + slack_m) ** 2
     a = max(band, 1e-9)
     gap = np.inf
+    asked = np.inf if floor_m == -np.inf else floor_m  # boxes farther apart are not measured
     for lane in range(n_lanes):
         if best_d2[lane] > reach2:
             continue
@@ -1862,8 +1865,8 @@ def car_way_gap(x, y, heading, speed, mine, dt, band, floor_m, tol_rad, match_m,
                     k = chain_samples[chain_first[c] + step]
                     centre = math.hypot(mine[t_i, 1, 0] - lane_xy[k, 0],
                                         mine[t_i, 1, 1] - lane_xy[k, 1])
-                    if centre - 2 * DISC_OFFSETS_M[2] - 2 * DISC_RADIUS_M >= gap:
-                        continue  # no disc pair of these two boxes is nearer than the gap so far
+                    if centre - 2 * DISC_OFFSETS_M[2] - 2 * DISC_RADIUS_M >= min(gap, asked):
+                        continue  # no disc pair of these boxes is nearer than the gap so far
                     ch, sh = math.cos(lane_heading[k]), math.sin(lane_heading[k])
                     for q in range(3):
                         qx = lane_xy[k, 0] + DISC_OFFSETS_M[q] * ch
