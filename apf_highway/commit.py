@@ -17,6 +17,11 @@ follows; a standing car, which it passes or holds behind; a car whose straight l
 ego's way within `IMMINENT_S`), so it does not stop inside the junction or the ring for a
 field that covers its path.
 
+Only on a route that another road's lanes cross or join (`GapAcceptance.crossed`): on one
+without (the U-turn) the cars that hold the ego drive its own lanes, and a committed ego that
+no longer saw the cars beside it drove within nuPlan's TTC bound of them (u-turn-v0 at 25 s:
+49 -> 57 % arrived, but TTC within bound in 96 -> 60 % of episodes, score -0.10).
+
 A car matched to no lane, or a car whose prediction cannot be made, refuses the gap: a wrong
 prediction can only make the ego wait. Cars behind the ego on its own path are left out (they
 follow it). Each step is one compiled call (`step.gap_step`: `commit_plan`, `way_clear`,
@@ -30,7 +35,7 @@ import math
 import numpy as np
 
 from apf_highway import step
-from apf_highway.step import PATH_CURVATURE, PATH_S, PATH_SPEED_LIMIT
+from apf_highway.step import PATH_CURVATURE, PATH_S, PATH_SPEED_LIMIT, PATH_X, PATH_Y
 
 SAMPLE_M = 1.0
 """Spacing of the lane samples [m]."""
@@ -53,6 +58,9 @@ COMMIT_BEYOND_M = 5.0
 """The way through ends when the ego's back is this far into the route's last lane [m]."""
 CHECK_PERIOD_S = 0.2
 """The gap is checked at most this often [s] (every third policy step at 15 Hz)."""
+CROSSING_M = 2.0
+"""A lane of another road crosses or joins the route where it comes this near the path's
+centre line [m] (a lane beside it, a lane width across, does not)."""
 IMMINENT_S = 2.0
 """A committed ego still sees a car whose straight line meets its way within this [s] (a stop
 from 10 m/s at highway-env's 6 m/s^2 takes 1.7 s)."""
@@ -64,8 +72,8 @@ class LaneMap:
 
     def __init__(self, network) -> None:
         xy, heading, limit, sample_lane, lane_first = [], [], [], [], []
-        indexes = [(a, b, k) for a, ends in network.graph.items() for b, lanes in ends.items()
-                   for k in range(len(lanes))]
+        self.indexes = indexes = [(a, b, k) for a, ends in network.graph.items()
+                                  for b, lanes in ends.items() for k in range(len(lanes))]
         own: dict[tuple, np.ndarray] = {}
         for number, index in enumerate(indexes):
             lane = network.get_lane(index)
@@ -157,10 +165,26 @@ class GapAcceptance:
                 self.s[j + 1] - self.s[j])))
         self.v_allowed = cap
         self.end_s = route.exit_s_m + ego_length_m / 2 + COMMIT_BEYOND_M
+        self.crossed = self._crossed()
         self.committed = False
         self.commits = 0
         self.check_every = max(int(round(CHECK_PERIOD_S / dt_s)), 1)  # policy steps
         self.steps = 0
+
+    def _crossed(self) -> bool:
+        """Whether a lane of a road the route does not drive comes within CROSSING_M of the
+        path before `end_s`: a junction's or a ring's lanes cross or join it; where none does
+        (the U-turn: only the route's own roads, their lanes side by side) no car crosses the
+        ego's way and there is no gap to accept."""
+        roads = {(a, b) for a, b, _ in self.route.lanes}
+        other = [i for i, (a, b, _) in enumerate(self.map.indexes) if (a, b) not in roads]
+        lanes_xy = self.map.xy[np.isin(self.map.sample_lane, other)]
+        path_xy = self.table[self.s <= self.end_s][:, [PATH_X, PATH_Y]]
+        if not len(lanes_xy) or not len(path_xy):
+            return False
+        gaps = np.hypot(path_xy[:, None, 0] - lanes_xy[None, :, 0],
+                        path_xy[:, None, 1] - lanes_xy[None, :, 1])
+        return bool(gaps.min() <= CROSSING_M)
 
     def observe(self, obs: np.ndarray, held: bool) -> np.ndarray:
         """The observation for the route step this step: `obs` itself, or, committed, the cars

@@ -114,7 +114,7 @@ class APFController:
         self.state = step.initial_state()
         self.tracker: LaneTracker | None = None
         self.route: route.Route | None = None
-        self.gap_acceptance: GapAcceptance | None = None  # on a route with routes.commit
+        self.gap_acceptance: GapAcceptance | None = None  # routes.commit, a crossed route
         self._last: Decision | tuple | None = None
 
     @property
@@ -143,6 +143,8 @@ class APFController:
                                              float(core.vehicle.LENGTH),
                                              1.0 / core.config["policy_frequency"])
                                if self.route is not None and self.params.routes.commit else None)
+        if self.gap_acceptance is not None and not self.gap_acceptance.crossed:
+            self.gap_acceptance = None  # no other road's lane crosses the route: no gap
         self.longitudinal, self.lateral = action.longitudinal, action.lateral
         self.accel_range = action.acceleration_range
         self.steer_range = action.steering_range

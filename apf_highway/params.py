@@ -361,10 +361,12 @@ class RouteParams(_Validated):
                             "its speed loop drives it) gets there, up to this far ahead in time "
                             "(step.clear_by_then); 0 = judged where the car is now [s]",
         tune=SearchRange(1.0, 6.0))
-    # route: gap acceptance (commit.GapAcceptance): while a conflict holds the ego, it
-    # commits to going through when every car, predicted along its lanes, keeps commit_gap_m
-    # to it on its way; committed, it sees only cars ahead on its path and cars about to touch
-    commit: bool = False
+    # route: gap acceptance (commit.GapAcceptance, on a route that another road's lanes cross
+    # or join): while a conflict holds the ego, it commits to going through when every car,
+    # predicted along its lanes, keeps commit_gap_m to it on its way; committed, it sees only
+    # cars ahead on its path, standing cars and cars about to touch (false: the route step
+    # alone holds the ego short of every field that covers its path)
+    commit: bool = True
     commit_gap_m: float = _p(0.5, 0.0, 10.0, doc="route: the gap between footprint discs every "
                                                 "car's lane prediction keeps to the ego's way "
                                                 "through for it to commit [m]")

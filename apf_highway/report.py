@@ -25,7 +25,10 @@ a Markdown table file another command wrote, e.g. `apf-highway paper`'s paper_me
 copied as it is) or `tune` (each FOLDER an `apf-highway tune --out`: its trials.csv, the
 defaults against the best trial, `tune.studies_markdown`); keys filter the rows: `env=`,
 `density=`, `controller=` (comma lists) and `params=` (`{}`: the defaults), `ego=` (one car of
-a multi-ego env); `metrics=` (comma list) the paired table's metrics. FOLDER is relative
+a multi-ego env); `metrics=` (comma list) the paired table's metrics; `shared=` (comma list
+of parameter keys) the parameters that a setting's rows and the defaults' rows they are paired
+with share, like the env config (`settings`, `tuned`, `ranking`: a table run before a default
+changed, `"routes.commit": false`, beside the defaults' rows of that time). FOLDER is relative
 to the repository root (docs/'s parent for files in docs/ and its folders).
 """
 
@@ -56,7 +59,7 @@ from apf_highway.metrics import applies
 
 KINDS = ("short", "full", "paired", "twins", "settings", "tuned", "ranking", "include", "tune")
 MARKER = re.compile(r"<!-- report (?P<spec>[^>]*?) -->\n(?P<body>.*?)<!-- /report -->", re.S)
-FILTERS = ("env", "density", "controller", "params", "baseline", "metrics", "ego")
+FILTERS = ("env", "density", "controller", "params", "baseline", "metrics", "ego", "shared")
 FIGURES = ("collision_speed.png", "speed_vs_safety.png", "compare.png")
 
 
@@ -236,25 +239,28 @@ def twins_markdown(rows: list[dict]) -> str:
     return markdown_table(header, [c if with_params else c[:4] + c[5:] for c in out])
 
 
-def split_params(params: str) -> tuple[str, str]:
-    """A row's params as JSON (env config `env.*` and simulator `sim.*` keys, the parameter
-    settings): what a run's episodes share whatever their settings, and the settings."""
+def split_params(params: str, shared: tuple[str, ...] = ()) -> tuple[str, str]:
+    """A row's params as JSON (env config `env.*` and simulator `sim.*` keys and the `shared`
+    parameter keys, the parameter settings): what a run's episodes share whatever their
+    settings, and the settings."""
     import json
 
     from apf_highway.store import canonical_params
 
     held = json.loads(params or "{}")
-    env = {k: v for k, v in held.items() if k.startswith(("env.", "sim."))}
+    env = {k: v for k, v in held.items() if k.startswith(("env.", "sim.")) or k in shared}
     return canonical_params(env), canonical_params({k: held[k] for k in held.keys() - env})
 
 
-def by_setting(rows: list[dict], kind: str) -> dict[str, tuple[list[dict], list[dict]]]:
+def by_setting(rows: list[dict], kind: str, shared: tuple[str, ...] = ()
+               ) -> dict[str, tuple[list[dict], list[dict]]]:
     """Each controller's rows split into (with its parameter setting, with the defaults), the
-    params of both cut to the env config (`split_params`); one setting per controller."""
+    params of both cut to the env config and the `shared` keys (`split_params`); one setting
+    per controller."""
     split = {}
     for name in sorted({r["controller"] for r in rows}):
         mine = [r for r in rows if r["controller"] == name]
-        parts = [split_params(r["params"]) for r in mine]
+        parts = [split_params(r["params"], shared) for r in mine]
         settings = {setting for _, setting in parts} - {"{}"}
         if len(settings) > 1:
             raise UsageError(f"{name} ran with {len(settings)} parameter settings here; the "
@@ -266,12 +272,14 @@ def by_setting(rows: list[dict], kind: str) -> dict[str, tuple[list[dict], list[
     return split
 
 
-def settings_markdown(rows: list[dict], metrics: tuple[str, ...] = PAIRED_METRICS) -> str:
-    """Each controller run with parameter settings (params beyond the env's) against its own
-    rows with the defaults, on the same env, env config, density and seed (e.g. a tuned
-    params.toml against the defaults), as the paired table; one setting per controller."""
+def settings_markdown(rows: list[dict], metrics: tuple[str, ...] = PAIRED_METRICS,
+                      shared: tuple[str, ...] = ()) -> str:
+    """Each controller run with parameter settings (params beyond the env's and `shared`)
+    against its own rows with the defaults, on the same env, env config, shared keys, density
+    and seed (e.g. a tuned params.toml against the defaults), as the paired table; one setting
+    per controller."""
     compared = []
-    for own, defaults in by_setting(rows, "settings").values():
+    for own, defaults in by_setting(rows, "settings", shared).values():
         compared += paired_comparisons(
             own + [{**r, "controller": "defaults"} for r in defaults], baseline="defaults")
     if not compared:
@@ -280,11 +288,12 @@ def settings_markdown(rows: list[dict], metrics: tuple[str, ...] = PAIRED_METRIC
 
 
 def tuned_markdown(rows: list[dict], baseline: str,
-                   metrics: tuple[str, ...] = PAIRED_METRICS) -> str:
+                   metrics: tuple[str, ...] = PAIRED_METRICS, shared: tuple[str, ...] = ()
+                   ) -> str:
     """Each controller at its own parameter setting (e.g. its shape's tuned params.toml)
     against the baseline at its own, on the same env, env config, density and seed, as the
     paired table: shapes compared each as tuned. One setting per controller."""
-    own = [r for mine, _ in by_setting(rows, "tuned").values() for r in mine]
+    own = [r for mine, _ in by_setting(rows, "tuned", shared).values() for r in mine]
     if baseline not in {r["controller"] for r in own}:
         raise UsageError(f"the baseline {baseline} ran with no parameter setting here")
     compared = paired_comparisons(own, baseline=baseline)
@@ -293,7 +302,8 @@ def tuned_markdown(rows: list[dict], baseline: str,
     return paired_markdown(compared, metrics)
 
 
-def ranking_markdown(rows: list[dict], reference: str, metric: str = "score") -> str:
+def ranking_markdown(rows: list[dict], reference: str, metric: str = "score",
+                     shared: tuple[str, ...] = ()) -> str:
     """One line per env, env config and density: each controller's mean `metric` at its one
     parameter setting and, beside each other controller's, the reference's paired lead over
     it (mean difference on the seeds both ran; signed-rank p, McNemar's for an event such as
@@ -301,7 +311,7 @@ def ranking_markdown(rows: list[dict], reference: str, metric: str = "score") ->
     import json
     from collections import defaultdict
 
-    own = [r for mine, _ in by_setting(rows, "ranking").values() for r in mine
+    own = [r for mine, _ in by_setting(rows, "ranking", shared).values() for r in mine
            if r.get(metric) not in (None, "") and applies(metric, r["env"])]
     others = sorted({r["controller"] for r in own} - {reference})
     if reference not in {r["controller"] for r in own}:
@@ -319,7 +329,8 @@ def ranking_markdown(rows: list[dict], reference: str, metric: str = "score") ->
         ref = by.get(reference)
         if not ref:
             continue
-        config = ", ".join(f"{k[4:]} {v}" for k, v in json.loads(params).items())
+        config = ", ".join(f"{k.removeprefix('env.')} {v}"
+                           for k, v in json.loads(params).items())
         cells = [env + (f" ({config})" if config else ""), f"{density:g}", str(len(ref)),
                  f"{mean(ref):.3f}"]
         for name in others:
@@ -355,12 +366,18 @@ def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) ->
         raise UsageError(f"metrics={','.join(unknown)}: no such paired metric; valid: "
                          f"{', '.join(CONTINUOUS + EVENTS)}")
     baseline = filters.get("baseline", DEFAULT_BASELINE)
+    shared = tuple(filters["shared"].split(",")) if "shared" in filters else ()
+    for key in shared:
+        from apf_highway.params import default_value
+
+        default_value(key)  # UsageError for a key that is no parameter
     if kind == "settings":
-        return settings_markdown(rows, metrics)
+        return settings_markdown(rows, metrics, shared)
     if kind == "tuned":
-        return tuned_markdown(rows, baseline, metrics)
+        return tuned_markdown(rows, baseline, metrics, shared)
     if kind == "ranking":
-        return ranking_markdown(rows, baseline, metrics[0] if "metrics" in filters else "score")
+        return ranking_markdown(rows, baseline, metrics[0] if "metrics" in filters else "score",
+                                shared)
     if kind == "paired":
         return paired_markdown(paired_comparisons(rows, baseline), metrics)
     raise UsageError(f"unknown table kind {kind!r}; valid: {', '.join(KINDS)}")
@@ -416,7 +433,10 @@ def regenerate(path: Path) -> tuple[str, list[str]]:
             if folder not in cache:
                 cache[folder] = folder_rows(root / folder)
             rows += cache[folder]
-        body = table(kind, rows, filters)
+        try:
+            body = table(kind, rows, filters)
+        except UsageError as exc:
+            raise UsageError(f"{path}: <!-- report {match['spec']} -->: {exc}") from None
         if body != match["body"]:
             changed.append(match["spec"])
         return f"<!-- report {match['spec']} -->\n{body}<!-- /report -->"

@@ -24,7 +24,7 @@ Contents, in the order of a step (each a section below):
 - routes (`route`): 1 the path (position, heading, curve), 2 a car's field over the path now and
   when the ego gets there (`covers`, `clear_by_then`), 3 the speed along it (`arrival_plan`,
   `road_end_need`), 4 passing a standing car (`pass_offset`), 5 the conflicts ahead
-  (`conflicts`) and the route step (`route_step`), 6 gap acceptance, opt-in (`commit_plan`,
+  (`conflicts`) and the route step (`route_step`), 6 gap acceptance (`commit_plan`,
   `way_clear`, `committed_view`: `commit.GapAcceptance`).
 
 Inputs are named: parameter sections as one-element numpy structured arrays (`Params.record`,

@@ -15,12 +15,11 @@ from apf_highway.params import Params
 from apf_highway.tools.crossing_oracle import discs
 
 START_EGO = (("o0", "ir0", 0), 62.0, 10.0)  # about intersection-v0's own start, turning left
-COMMIT = Params().with_overrides({"routes.commit": True})
 
 
 def _scene(cars, ego=START_EGO):
     env, obs = staged_route_scene("intersection-v0", ego, cars, {"destination": "o1"})
-    driver = APFController("focal-relative", COMMIT)
+    driver = APFController("focal-relative")
     driver.reset(env)
     return env, obs, driver
 
@@ -125,18 +124,36 @@ def test_a_committed_ego_still_sees_a_standing_car_beside_its_path():
     env.close()
 
 
-def test_off_by_default_and_on_routes_only():
+def test_on_by_default_on_routes_only_and_off_when_set_so():
     from apf_highway.highway import make_env
 
     env, _, _ = _scene([])
     plain = APFController("focal-relative")
     assert plain.gap_acceptance is None  # before reset
     plain.reset(env)
-    assert plain.gap_acceptance is None  # off
+    assert plain.gap_acceptance is not None  # on by default
+    off = APFController("focal-relative", Params().with_overrides({"routes.commit": False}))
+    off.reset(env)
+    assert off.gap_acceptance is None
     env.close()
     highway = make_env("highway-fast-v0")
     highway.reset(seed=0)
-    on = APFController("focal-relative", COMMIT)
+    on = APFController("focal-relative")
     on.reset(highway)
     assert on.gap_acceptance is None  # no route
     highway.close()
+
+
+@pytest.mark.parametrize(("env_id", "crossed"), [
+    ("intersection-v0", True), ("roundabout-v0", True), ("u-turn-v0", False)])
+def test_only_a_route_that_other_lanes_cross_or_join_has_a_gap_to_accept(env_id, crossed):
+    """The junction's and the ring's lanes cross or join the route; the U-turn's route runs on
+    roads of its own (two lanes side by side), so the ego there has no gap acceptance."""
+    from apf_highway.highway import make_env
+
+    env = make_env(env_id)
+    env.reset(seed=1000)
+    driver = APFController("focal-relative")
+    driver.reset(env)
+    assert driver.route is not None and (driver.gap_acceptance is not None) == crossed
+    env.close()

@@ -110,13 +110,15 @@ def test_ego_goes_on_behind_a_car_that_crosses_ahead_of_it():
     """A car on the priority road from the right (('o3', 'ir3', 0) at 88 m, 10 m/s) crosses the
     junction about 2 s before the ego, going straight on, gets there: the ego judges where the
     car will be by then (`routes.conflict_lookahead_s`), slows only a little and goes on
-    behind it; judged where the car is now, it slows to under 3 m/s."""
+    behind it; judged where the car is now (and no gap acceptance to commit it), it slows to
+    under 3 m/s."""
     car = [(("o3", "ir3", 0), 88.0, 10.0, "o1")]
     config = {"destination": "o2", "duration": 20}
     crashed, lowest, progress = drive("intersection-v0", JUNCTION_EGO, car, "focal-relative",
                                       config)
     assert not crashed and lowest > 6.0 and progress > 60.0
-    now_only = Params().with_overrides({"routes.conflict_lookahead_s": 0.0})
+    now_only = Params().with_overrides({"routes.conflict_lookahead_s": 0.0,
+                                        "routes.commit": False})
     _, lowest_now, _ = drive_staged("intersection-v0", JUNCTION_EGO, car, "focal-relative",
                                     config, 10.0, now_only)
     assert lowest_now < 3.0
@@ -130,12 +132,13 @@ def test_a_wreck_in_the_rings_other_lane_is_passed_without_stopping(shape):
     """A crashed car standing in the ring's outer lane (('ee', 'nx', 0) at 10 m) beside the
     ego's path on the curved inner lane: judged in the path's frame (`routes.standing_mps`)
     it is a lane away and the ego drives on past it; in the straight frame of each path sample
-    the wreck lies on the tangent's line ahead and the ego stops for it. (The circle's 12 m
-    radius covers the lane beside: it slows to the pass speed, `routes.pass_speed_mps`.)"""
+    the wreck lies on the tangent's line ahead and the ego stops for it (with no gap acceptance
+    to commit it past). (The circle's 12 m radius covers the lane beside: it slows to the pass
+    speed, `routes.pass_speed_mps`.)"""
     wreck = [(("ee", "nx", 0), 10.0, 0.0, None)]
     crashed, lowest, progress = drive("roundabout-v0", RING_EGO, wreck, shape, {"duration": 20})
     assert not crashed and lowest > 6.0 and progress > 90.0
-    straight = Params().with_overrides({"routes.standing_mps": 0.0})
+    straight = Params().with_overrides({"routes.standing_mps": 0.0, "routes.commit": False})
     _, lowest_straight, _ = drive_staged("roundabout-v0", RING_EGO, wreck, shape,
                                          {"duration": 20}, 10.0, straight)
     assert lowest_straight < 1.0

@@ -92,7 +92,7 @@ def test_the_controller_sections_read_as_one_record():
 def test_every_params_shares_one_record_dtype_object_per_layout():
     """numba types a record argument fast only by the dtype object it first met, so every
     Params, overridden or not, hands the compiled step the same dtype objects."""
-    base, changed = Params(), Params().with_overrides({"routes.commit": True, "field.kv": 0.2})
-    assert changed.controller.values["commit"] and changed.field.values["kv"] == 0.2
+    base, changed = Params(), Params().with_overrides({"routes.commit": False, "field.kv": 0.2})
+    assert not changed.controller.values["commit"] and changed.field.values["kv"] == 0.2
     for section in ("field", "road", "controller"):
         assert getattr(base, section).record.dtype is getattr(changed, section).record.dtype

@@ -167,6 +167,28 @@ def test_the_settings_table_pairs_a_controllers_settings_with_its_defaults_by_se
         settings_markdown([r for r in rows if r["params"] == tuned])
 
 
+def test_shared_keys_pair_a_setting_with_the_defaults_rows_of_the_same_value():
+    """A table run before a default changed (`"routes.commit": false` in every row of it):
+    with `shared=routes.commit` its setting is paired with the defaults' rows of that time,
+    not with today's defaults."""
+    from apf_highway.report import table
+
+    then, now, kv = '{"routes.commit":false}', "{}", '{"field.kv":0.7,"routes.commit":false}'
+    rows = [{**_twin_row("roundabout-v0", s, v), "params": then}
+            for s, v in ((1, 8.0), (2, 9.0), (3, 7.0))]
+    rows += [{**_twin_row("roundabout-v0", s, v), "params": now}
+             for s, v in ((1, 1.0), (2, 1.0), (3, 1.0))]
+    rows += [{**_twin_row("roundabout-v0", s, v), "params": kv}
+             for s, v in ((1, 9.0), (2, 9.0), (3, 10.0))]
+    with pytest.raises(UsageError, match="2 parameter settings"):
+        table("settings", rows, {"metrics": "mean_speed_mps"})
+    text = table("settings", rows, {"metrics": "mean_speed_mps", "shared": "routes.commit"})
+    cells = [c.strip() for c in text.splitlines()[2].strip("|").split("|")]
+    assert len(text.splitlines()) == 3 and cells[-1].startswith("+1.33 [")  # against then's
+    with pytest.raises(UsageError, match="unknown parameter"):
+        table("settings", rows, {"shared": "routes.no_such_key"})
+
+
 def test_the_tuned_table_pairs_each_controller_at_its_own_setting_by_seed():
     from apf_highway.report import tuned_markdown
 

@@ -3,7 +3,8 @@ reacts to the ego, as highway-env's cars do.
 
 `crossing_oracle` searches every speed profile against traffic recorded without the ego, so no
 car brakes for it or yields to it. This bound re-simulates highway-env itself: the ego drives as
-a shape's controller drives it (the trunk) and, at one chosen moment, *commits*: from then on it
+a shape's controller drives it without its own gap acceptance (the trunk: the fields alone hold
+it, `routes.commit` false) and, at one chosen moment, *commits*: from then on it
 drives the same route as on an empty road (the controller with every other car taken out of its
 observation: its speed loop, the lanes' limits and the curves' caps, no car asks it anything),
 and every car of the env reacts to it as they do to any ego (IDM following, the map's
@@ -136,8 +137,9 @@ def bound(env, driver, obs, duration_s: float, gap_m: float, every_s: float
 
 def bound_seed(env_id: str, seed: int, controller: str, duration_s: float, gap_m: float,
                every_s: float) -> SeedBound:
-    """`bound` on one seed of `env_id`, the ego driven by `controller` with its defaults."""
-    driver = make_driver(controller, Params())
+    """`bound` on one seed of `env_id`, the ego driven by `controller` with its defaults but
+    no gap acceptance of its own (`routes.commit` false: the bound's commit is the only one)."""
+    driver = make_driver(controller, Params().with_overrides({"routes.commit": False}))
     env = make_env(env_id, env_config={"duration": duration_s},
                    driver_config=driver.env_config(env_id))
     try:
