@@ -456,5 +456,16 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+def finish(code: int) -> int:
+    """`code`, or, interrupted (130), the process ended at once (`os._exit`, streams flushed):
+    the interpreter's own finalization can abort (SIGABRT) after an interrupt cut an extension
+    module's import short. Both entry points end so (`console.main`, `python -m`)."""
+    if code == 130:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
+    return code
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(finish(main()))

@@ -10,17 +10,8 @@ signals.install()
 
 
 def main() -> int:
-    """Import the CLI and run it (`cli.main`). Interrupted (exit 130), the process ends at once
-    (`os._exit`, streams flushed): the interpreter's own finalization can abort (SIGABRT) after
-    an interrupt cut an extension module's import short."""
-    import os
-    import sys
-
+    """Import the CLI and run it (`cli.main`, ended by `cli.finish`)."""
+    from apf_highway.cli import finish
     from apf_highway.cli import main as cli_main
 
-    code = cli_main()
-    if code == 130:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(130)
-    return code
+    return finish(cli_main())

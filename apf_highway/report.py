@@ -367,10 +367,11 @@ def table(kind: str, rows: list[dict], filters: dict[str, str] | None = None) ->
                          f"{', '.join(CONTINUOUS + EVENTS)}")
     baseline = filters.get("baseline", DEFAULT_BASELINE)
     shared = tuple(filters["shared"].split(",")) if "shared" in filters else ()
-    for key in shared:
+    if shared:
         from apf_highway.params import default_value
 
-        default_value(key)  # UsageError for a key that is no parameter
+        for key in shared:
+            default_value(key)  # UsageError for a key that is no parameter
     if kind == "settings":
         return settings_markdown(rows, metrics, shared)
     if kind == "tuned":

@@ -335,9 +335,11 @@ SCRIPT = Path(sys.executable).parent / "apf-highway"
 @pytest.mark.parametrize("after_s", [0.05, 0.3, 1.0])
 def test_sigint_while_the_cli_starts_is_exit_130_without_a_traceback(after_s):
     delay = _python_start_s() + after_s
-    proc = subprocess.Popen([str(SCRIPT), "episode", "--seed", "1000"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    # highway-v0's 40 s episode lasts seconds: the command is still running at the signal
+    proc = subprocess.Popen([str(SCRIPT), "episode", "--env", "highway-v0", "--seed", "1000"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(delay)
+    assert proc.poll() is None, "the command ended before the signal: nothing was tested"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "Traceback" not in err, err
