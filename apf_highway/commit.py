@@ -18,9 +18,10 @@ ego's way within `IMMINENT_S`), so it does not stop inside the junction or the r
 field that covers its path.
 
 Only on a route that another road's lanes cross or join (`GapAcceptance.crossed`): on one
-without (the U-turn) the cars that hold the ego drive its own lanes, and a committed ego that
-no longer saw the cars beside it drove within nuPlan's TTC bound of them (u-turn-v0 at 25 s:
-49 -> 57 % arrived, but TTC within bound in 96 -> 60 % of episodes, score -0.10).
+without (the U-turn) the cars that hold the ego drive its own lanes, and a committed ego,
+seeing only the cars ahead on its path and those about to touch it, came within nuPlan's TTC
+bound of the others (u-turn-v0 at 25 s: 49 -> 57 % arrived, but TTC within bound in 96 -> 60 %
+of episodes, score -0.10; which cars, not traced).
 
 A car matched to no lane, or a car whose prediction cannot be made, refuses the gap: a wrong
 prediction can only make the ego wait. Cars behind the ego on its own path are left out (they
