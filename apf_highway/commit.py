@@ -21,7 +21,9 @@ Only on a route that another road's lanes cross or join (`GapAcceptance.crossed`
 without (the U-turn) the cars that hold the ego drive its own lanes, and a committed ego,
 seeing only the cars ahead on its path and those about to touch it, came within nuPlan's TTC
 bound of the others (u-turn-v0 at 25 s: 49 -> 57 % arrived, but TTC within bound in 96 -> 60 %
-of episodes, score -0.10; which cars, not traced).
+of episodes, score -0.10): on seeds 1000-1019, 6 of the 7 first breaches were a committed ego
+in the curve closing on a slower car 8-10 m ahead in the lane beside it, turned 0.3-0.4 rad
+from the ego's heading, on which the projection along the ego's heading runs.
 
 A car matched to no lane, or a car whose prediction cannot be made, refuses the gap: a wrong
 prediction can only make the ego wait. Cars behind the ego on its own path are left out (they
