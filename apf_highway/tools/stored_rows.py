@@ -43,30 +43,23 @@ from apf_highway.store import (
 
 
 @cache
-def drives_a_route(env_id: str) -> bool:
-    """Whether the APF controller drives `env_id`'s ego on a route (`route.plan` after a
-    reset, seed 0)."""
+def env_facts(env_id: str) -> tuple[bool, int]:
+    """(whether the APF controller drives `env_id`'s ego on a route, `route.plan` after a reset
+    with seed 0; the policy frequency [Hz] its episodes run at), from one env."""
     from apf_highway import route
     from apf_highway.highway import make_env
 
     env = make_env(env_id)
     try:
         env.reset(seed=0)
-        return route.plan(env.unwrapped) is not None
+        return route.plan(env.unwrapped) is not None, int(env.unwrapped.config["policy_frequency"])
     finally:
         env.close()
 
 
-@cache
-def policy_frequency(env_id: str) -> int:
-    """The policy frequency [Hz] the APF controller's episodes of `env_id` run at."""
-    from apf_highway.highway import make_env
-
-    env = make_env(env_id)
-    try:
-        return int(env.unwrapped.config["policy_frequency"])
-    finally:
-        env.close()
+def drives_a_route(env_id: str) -> bool:
+    """Whether the APF controller drives `env_id`'s ego on a route (`env_facts`)."""
+    return env_facts(env_id)[0]
 
 
 def read_rows(folder: Path) -> list[dict]:
@@ -79,7 +72,7 @@ def read_rows(folder: Path) -> list[dict]:
         rows = list(csv.DictReader(handle))
     for row in rows:
         row.setdefault("steps", str(round(float(row["sim_time_s"])
-                                          * policy_frequency(row["env"]))))
+                                          * env_facts(row["env"])[1])))
         for column, value in KNOWN_BEFORE.items():
             row.setdefault(column, str(value))
     missing = [c for c in (*KEY_COLUMNS, *METRIC_COLUMNS) if rows and c not in rows[0]]
