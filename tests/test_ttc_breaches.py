@@ -1,0 +1,31 @@
+"""apf_highway.tools.ttc_breaches finds an episode's first frame out of nuPlan's TTC bound, and
+tells a breach that braking from the reset could not avoid from one it could."""
+
+import subprocess
+import sys
+
+from experiment_scripts import load
+
+from apf_highway.episode import EpisodeSpec
+
+
+def _spec(seed: int) -> EpisodeSpec:
+    return EpisodeSpec("roundabout-v0", "focal-relative", seed, env_config={"duration": 25})
+
+
+def test_a_ring_car_passing_the_spawned_ego_is_a_forced_breach():
+    tool = load("ttc_breaches")
+    # seed 1001: the ego spawns at 8 m/s short of the ring as a ring car comes by at 16 m/s
+    line = tool.first_breach(_spec(1001))
+    assert line is not None and float(line.split(" s,")[0]) <= tool.FORCED_S
+    assert "('sx', 'se'" in line or "('we', 'sx'" in line  # the car is on the ring
+    assert tool.first_breach(_spec(1001), tool.FORCED_S) is not None
+
+
+def test_an_episode_within_the_bound_has_no_breach_and_a_bad_folder_exits_2(tmp_path):
+    tool = load("ttc_breaches")
+    assert tool.first_breach(_spec(1000)) is None  # ttc_ok in docs/crossing_long's row
+    out = subprocess.run([sys.executable, "-m", "apf_highway.tools.ttc_breaches",
+                          str(tmp_path / "nothing")], capture_output=True, text=True)
+    assert out.returncode == 2 and out.stderr.startswith("ttc_breaches:")
+    assert len(out.stderr.strip().splitlines()) == 1
