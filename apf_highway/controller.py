@@ -199,9 +199,6 @@ class APFController:
         if readable:
             if self.gap_acceptance is not None:
                 obs = self.gap_acceptance.observe(obs, math.isfinite(self.conflict_m))
-                if self.gap_acceptance.committed:
-                    # going through: no hold to release
-                    self.state[0]["held_t_s"] = -math.inf
             result = step.StepResult._make(step.route_step(obs, self.route.table, self.config,
                                                            self.state, *self._records))
         if result is None or result.lane < 0:

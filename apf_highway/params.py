@@ -376,10 +376,6 @@ class RouteParams(_Validated):
     lateral_accel_max_mps2: float = _p(4.0, 0.0, 20.0, strict=True,
                                        doc="route: a curve's speed keeps v^2 x curvature under "
                                            "this [m/s^2]")
-    hold_release_s: float = _p(
-        1.0, 0.0, 10.0, doc="route: an ego that a conflict held at its hold line is held "
-                            "there until no conflict has held it for this long (0: it starts "
-                            "at once) [s]")
     curve_decel_mps2: float = _p(2.0, 0.0, 10.0, strict=True,
                                  doc="route: slowing for a curve or speed limit ahead [m/s^2]")
 

@@ -126,14 +126,12 @@ CONFIG_DTYPE = np.dtype([("shape", np.int64), ("dt_s", np.float64),
 STATE_DTYPE = np.dtype([("t_s", np.float64), ("steering_rad", np.float64),
                         ("target", np.int64), ("origin", np.int64),
                         ("last_change_t_s", np.float64), ("path_index", np.int64),
-                        ("conflict_m", np.float64), ("accel_mps2", np.float64),
-                        ("held_t_s", np.float64)])
+                        ("conflict_m", np.float64), ("accel_mps2", np.float64)])
 """An episode's state: time [s], last steering command [rad], and the lane selector's: the target
 lane, the lane a change under way started from, the time of the last change [s] (lanes as
 positions in the road's lanes, `NO_LANE` for none); on a route, the path sample nearest the ego
 (-1 before the first step) and the distance along the path the ego's centre may go before the
-nearest conflict [m] (inf for none); the last acceleration command [m/s^2]; the last time [s]
-a conflict held the ego at its hold line (-inf for never)."""
+nearest conflict [m] (inf for none); the last acceleration command [m/s^2]."""
 
 
 def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarray:
@@ -144,8 +142,7 @@ def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarr
 def initial_state() -> np.ndarray:
     """A one-element `STATE_DTYPE` array: t = 0, no steering, no target, no change yet, no
     acceleration."""
-    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, -1, np.inf, 0.0, -np.inf)],
-                    dtype=STATE_DTYPE)
+    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, -1, np.inf, 0.0)], dtype=STATE_DTYPE)
 
 
 class LaneScene(NamedTuple):
@@ -1558,12 +1555,10 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
     it: the field's tilt with the ego's heading pushed it towards the car). Returns (push, need
     [m/s^2, <= 0],
     force_d, how far along the path the ego's centre may go before the nearest conflict [m],
-    inf for none, the speed cap [m/s], inf for none, whether a car other than a leader holds the
-    ego at its stop)."""
+    inf for none, the speed cap [m/s], inf for none)."""
     ex, ey, evx, evy = obs[0, 1], obs[0, 2], obs[0, 3], obs[0, 4]
     push = need = force_d = 0.0
     nearest = v_cap = np.inf
-    held = False
     front_m = fp.length_m / 2  # the ego's front bumper ahead of its centre
     buffer_s = min_buffer_s(v_s, fp)
     v_bound = speed_bound(v_s, v_at, j_e, j_end)
@@ -1659,11 +1654,10 @@ def conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, shape, fp, 
             # held again: a +-a limit cycle; and it started towards a car crossing its path)
             if room <= MIN_ROOM_M and (closing > 0 or not moving_on):
                 need = min(need, -cp.b_max_mps2)  # at the hold line: hold, no creeping on
-                held = held or not leader  # by a car crossing, not one it queues behind
             elif closing > 0:
                 need = min(need, -braking_need(closing, room))
             break
-    return push, need, force_d, nearest, v_cap, held
+    return push, need, force_d, nearest, v_cap
 
 
 @_jit
@@ -1714,17 +1708,9 @@ def route_step(obs, path, config, state, field, road, controller):
     j_e, s_e, d_e, h_e, v_s, v_d, j_end, v_des, t_at, v_at = route_plan(
         obs, path, st.path_index, cf.dt_s, fp, rp, cp)
     d_off = pass_offset(obs, path, j_e, j_end, s_e, v_s, v_at, cf.shape, fp, rp, cp, h_e)
-    push, need, force_d, nearest, v_cap, held = conflicts(
-        obs, path, j_e, j_end, s_e, v_s, v_d, h_e, t_at, v_at, cf.shape, fp, rp, cp, d_e, d_off)
+    push, need, force_d, nearest, v_cap = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
+                                                    t_at, v_at, cf.shape, fp, rp, cp, d_e, d_off)
     need = min(need, road_end_need(path, j_e, j_end, s_e, v_s, fp, cp))
-    if held:
-        st.held_t_s = st.t_s  # at its hold line
-    elif st.t_s - st.held_t_s < cp.hold_release_s - 1e-9:
-        # released once no conflict has held it for hold_release_s (the gap between two
-        # ring cars' fields is no gap to start into); held where it was, so that a gap
-        # acceptance may commit it meanwhile (`commit.GapAcceptance`)
-        need = -cp.b_max_mps2
-        nearest = min(nearest, st.conflict_m)
     # b_max at most: no emergency braking on a route yet (it made the circle leave the
     # roundabout's ring in 4 more of 100 episodes, for no fewer collisions: docs/results.md)
     accel = longitudinal(v_s, min(v_des, v_cap), push, max(need, -cp.b_max_mps2), 0.0,

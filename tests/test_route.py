@@ -297,7 +297,7 @@ def conflict_need(shape, ego_x, car, lane_start_m=20.0):
     j_e, s_e, _ = step.path_coords(ego_x, 0.0, table, -1)
     n = len(table)
     rp, cp = plan_records(0.0)
-    _, need, _, nearest, _, _ = step.conflicts(obs, table, j_e, n - 1, s_e, 0.0, 0.0, 0.0,
+    _, need, _, nearest, _ = step.conflicts(obs, table, j_e, n - 1, s_e, 0.0, 0.0, 0.0,
                                             np.zeros(n), np.zeros(n), shape, FP, rp, cp)
     return need, nearest
 
@@ -387,7 +387,7 @@ def predicted_need(predict, ego_x=0.0, ego_v=8.0):
                     [1.0, 30.0 - ego_x, -30.0, -ego_v, 8.0, 0.0, 1.0]])  # relative to the ego
     n, j_e = len(table), int(ego_x)
     t_at, v_at = step.arrival_plan(table, j_e, n - 1, ego_x, ego_v, ego_v, 1 / 15, rp, cp)
-    _, need, _, nearest, _, _ = step.conflicts(obs, table, j_e, n - 1, ego_x, ego_v, 0.0, 0.0,
+    _, need, _, nearest, _ = step.conflicts(obs, table, j_e, n - 1, ego_x, ego_v, 0.0, 0.0,
                                             t_at, v_at, SHAPE_CODES["centred-ellipse"], FP, rp,
                                             cp)
     return need, nearest
@@ -534,7 +534,7 @@ def pass_conflict(shape, pass_speed, ahead_m, ego_v):
     rp, cp = pass_records(pass_speed)
     v_at = np.full(n, ego_v)
     d_off = step.pass_offset(obs, path, 0, 30, 0.0, ego_v, v_at, shape, FP, rp, cp)
-    _, need, _, nearest, v_cap, _ = step.conflicts(obs, path, 0, 30, 0.0, ego_v, 0.0, 0.0,
+    _, need, _, nearest, v_cap = step.conflicts(obs, path, 0, 30, 0.0, ego_v, 0.0, 0.0,
                                                 np.zeros(n), v_at, shape, FP, rp, cp, d_off,
                                                 d_off)
     return need, nearest, v_cap
@@ -630,31 +630,3 @@ def test_a_standing_ego_sets_its_wheels_for_the_curve_not_its_heading_error(stan
         assert steering == pytest.approx(curve, abs=1e-6)
     else:
         assert steering == pytest.approx(params.steering.steer_max_rad)
-
-
-@pytest.mark.parametrize("release_s", [0.0, 1.0])
-def test_an_ego_held_at_its_line_starts_once_no_car_has_held_it_for_the_release_time(release_s):
-    """A standing ego at its hold line short of a junction's lane, held by a car crossing that
-    lane, and the car then gone: with `hold_release_s` it stays held for that long after the
-    last step a car held it (a ring's next car comes into the gap between two cars' fields),
-    then starts; with 0 it starts at once."""
-    table = junction_path(20.0)
-    params = Params().with_overrides({"routes.hold_release_s": release_s})
-    records = tuple(getattr(params, k).record for k in ("field", "road", "controller"))
-    dt = 1.0 / 15
-    config = step.initial_config(SHAPE_CODES["focal-relative"], dt, 5.0)
-    state = step.initial_state()
-    ego_x = 20.0 - 2.5 - params.controller.brake_gap_min_m  # its front 2 m short of the lane
-    crossing = np.array([[1.0, ego_x, 0.0, 0.0, 0.0, 1.0, 0.0],
-                         [1.0, 24.0 - ego_x, -3.0, 0.0, 2.0, 0.0, 1.0]])
-    gone = crossing.copy()
-    gone[1, 0] = 0.0
-    for _ in range(5):
-        held = step.StepResult._make(step.route_step(crossing, table, config, state, *records))
-        assert held.accel_mps2 <= 0.0  # standing: braked to no speed at all
-    accel = [step.StepResult._make(step.route_step(gone, table, config, state, *records)
-                                   ).accel_mps2 for _ in range(30)]
-    waited = next(k for k, a in enumerate(accel) if a > 0.0)
-    # the step `waited` runs (waited + 1) dt after the last one at which a car held it
-    assert (waited + 1) * dt == pytest.approx(max(release_s, dt))
-    assert all(a > 0.0 for a in accel[waited:])

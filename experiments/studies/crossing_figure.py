@@ -105,7 +105,7 @@ def _first_conflict(obs, table, shape, params):
     j_e, s_e, _, h_e, v_s, v_d, j_end, buffer_s = step.route_frame(obs, table, -1, fp, cp)
     v_top = step.route_speed(table, j_e, j_end, s_e, cp["v_des_mps"], cp)
     t_at, v_at = step.arrival_plan(table, j_e, j_end, s_e, v_s, v_top, DT_S, rp, cp)
-    _, _, _, hold, _, _ = step.conflicts(obs[:2], table, j_e, j_end, s_e, v_s, v_d, h_e, t_at,
+    _, _, _, hold, _ = step.conflicts(obs[:2], table, j_e, j_end, s_e, v_s, v_d, h_e, t_at,
                                       v_at, SHAPE_CODES[shape], fp, rp, cp)
     if not math.isfinite(hold):
         return None
