@@ -3,6 +3,7 @@ tells a breach that braking from the reset could not avoid from one it could."""
 
 import subprocess
 import sys
+from pathlib import Path
 
 from experiment_scripts import load
 
@@ -29,3 +30,8 @@ def test_an_episode_within_the_bound_has_no_breach_and_a_bad_folder_exits_2(tmp_
                           str(tmp_path / "nothing")], capture_output=True, text=True)
     assert out.returncode == 2 and out.stderr.startswith("ttc_breaches:")
     assert len(out.stderr.strip().splitlines()) == 1
+    none = subprocess.run([sys.executable, "-m", "apf_highway.tools.ttc_breaches",
+                           "docs/crossing_long/episodes.csv", "--env", "no-such-env"],
+                          capture_output=True, text=True, cwd=Path(__file__).parents[1])
+    assert none.returncode == 2 and none.stderr.startswith("ttc_breaches: no episodes")
+    assert len(none.stderr.strip().splitlines()) == 1

@@ -100,6 +100,9 @@ def main() -> int:
     args = parser.parse_args()
     try:
         rows = select_rows(args.bench, lambda r: args.env in (None, r["env"]), args.controllers)
+        if not rows:
+            raise UsageError(f"no episodes of {args.controllers or 'any controller'} on "
+                             f"{args.env or 'any env'} in {args.bench}")
     except UsageError as exc:
         print(f"ttc_breaches: {exc}", file=sys.stderr)
         return 2
