@@ -64,12 +64,6 @@ CHECK_PERIOD_S = 0.2
 CROSSING_M = 2.0
 """A lane of another road crosses or joins the route where it comes this near the path's
 centre line [m] (a lane beside it, a lane width across, does not)."""
-ENTRY_CHECK_M = 30.0
-"""With `routes.commit_entry`, the way checked before the first crossing runs this far past it
-(or to the way's end, if nearer) [m]."""
-LINE_SNAP_M = 3.0
-"""A first crossing this near the end of its lane is held short of at the next lane's start
-[m]."""
 IMMINENT_S = 2.0
 """A committed ego still sees a car whose straight line meets its way within this [s] (a stop
 from 10 m/s at highway-env's 6 m/s^2 takes 1.7 s)."""
@@ -174,45 +168,26 @@ class GapAcceptance:
                 self.s[j + 1] - self.s[j])))
         self.v_allowed = cap
         self.end_s = route.exit_s_m + ego_length_m / 2 + COMMIT_BEYOND_M
-        self.line_s_m = self._hold_line(self._first_crossing())
-        self.crossed = math.isfinite(self.line_s_m)
-        self.check_entry = routes.commit_entry
-        self.front_m = ego_length_m / 2
-        self.stop_gap_m, self.b_max = following.brake_gap_min_m, following.b_max_mps2
+        self.crossed = self._crossed()
         self.committed = False
-        self.blocked = False  # the last check found the way not clear
-        self.hold_line_m = math.inf  # the line the route step holds the ego short of [m]
         self.commits = 0
         self.check_every = max(int(round(CHECK_PERIOD_S / dt_s)), 1)  # policy steps
         self.steps = 0
 
-    def _first_crossing(self) -> float:
-        """The path's arc length [m] where a lane of a road the route does not drive first comes
-        within CROSSING_M of it before `end_s`, inf for nowhere: a junction's or a ring's lanes
-        cross or join it; where none does (the U-turn: only the route's own roads, their lanes
-        side by side) no car crosses the ego's way and there is no gap to accept."""
+    def _crossed(self) -> bool:
+        """Whether a lane of a road the route does not drive comes within CROSSING_M of the
+        path before `end_s`: a junction's or a ring's lanes cross or join it; where none does
+        (the U-turn: only the route's own roads, their lanes side by side) no car crosses the
+        ego's way and there is no gap to accept."""
         roads = {(a, b) for a, b, _ in self.route.lanes}
         other = [i for i, (a, b, _) in enumerate(self.map.indexes) if (a, b) not in roads]
         lanes_xy = self.map.xy[np.isin(self.map.sample_lane, other)]
         path_xy = self.table[self.s <= self.end_s][:, [PATH_X, PATH_Y]]
         if not len(lanes_xy) or not len(path_xy):
-            return math.inf
+            return False
         gaps = np.hypot(path_xy[:, None, 0] - lanes_xy[None, :, 0],
-                        path_xy[:, None, 1] - lanes_xy[None, :, 1]).min(axis=1)
-        near = np.flatnonzero(gaps <= CROSSING_M)
-        return float(self.s[near[0]]) if len(near) else math.inf
-
-    def _hold_line(self, crossing_s: float) -> float:
-        """Where the ego holds short of a first crossing at crossing_s [m] (inf: none): the
-        start of its lane, as the route step holds short of a conflict's lane, or, when the
-        crossing is within LINE_SNAP_M of that lane's end, the next lane's start (a
-        junction's lanes come near the approach's end)."""
-        if not math.isfinite(crossing_s):
-            return math.inf
-        starts = np.unique(self.table[:, step.PATH_LANE_START])
-        start = float(starts[starts <= crossing_s][-1])
-        later = starts[starts > crossing_s]
-        return float(later[0]) if len(later) and later[0] - crossing_s <= LINE_SNAP_M else start
+                        path_xy[:, None, 1] - lanes_xy[None, :, 1])
+        return bool(gaps.min() <= CROSSING_M)
 
     def observe(self, obs: np.ndarray, held: bool) -> np.ndarray:
         """The observation for the route step this step: `obs` itself, or, committed, the cars
@@ -220,35 +195,12 @@ class GapAcceptance:
         `held`: a conflict held or slowed the ego at the last step."""
         due = self.steps % self.check_every == 0
         self.steps += 1
-        out = obs  # nothing to check, nothing committed: what gap_step would return
-        if self.committed or (held and due):
-            was = self.committed
-            out, self.committed = step.gap_step(
-                obs, self.table, self.v_allowed, self.end_s, held, due, was, self.a_max,
-                self.k_speed, PLAN_DT_S, COMMIT_HORIZON_S, IMMINENT_S, self.band, self.gap_m,
-                self.standing_mps, *self.map.tables)
-            self.commits += self.committed and not was
-        if due and self.check_entry and not self.committed:
-            self.blocked = not self._entry_clear(obs)
-        self.hold_line_m = math.inf
-        if self.check_entry and self.blocked and not self.committed:
-            _, s_e, _ = step.path_coords(obs[0, 1], obs[0, 2], self.table, -1)
-            room = self.line_s_m - s_e - self.front_m - self.stop_gap_m
-            v = math.hypot(obs[0, 3], obs[0, 4])
-            if room > 0.0 and v * v <= 2.0 * self.b_max * room:
-                self.hold_line_m = self.line_s_m
-            # else too near to stop short of it: on through, as the fields judge
+        if not (self.committed or (held and due)):
+            return obs  # nothing to check, nothing committed: what gap_step would return
+        was = self.committed
+        out, self.committed = step.gap_step(
+            obs, self.table, self.v_allowed, self.end_s, held, due, was, self.a_max,
+            self.k_speed, PLAN_DT_S, COMMIT_HORIZON_S, IMMINENT_S, self.band, self.gap_m,
+            self.standing_mps, *self.map.tables)
+        self.commits += self.committed and not was
         return out
-
-    def _entry_clear(self, obs: np.ndarray) -> bool:
-        """Whether the ego's way from here to ENTRY_CHECK_M past the first crossing (as
-        `step.commit_plan` drives it) is clear (`step.way_clear`); a way that takes over
-        COMMIT_HORIZON_S, or an ego past the crossing, is not checked (True)."""
-        _, s_e, _ = step.path_coords(obs[0, 1], obs[0, 2], self.table, -1)
-        if s_e >= self.line_s_m:
-            return True
-        way = step.commit_plan(self.s, self.v_allowed, s_e, math.hypot(obs[0, 3], obs[0, 4]),
-                               min(self.end_s, self.line_s_m + ENTRY_CHECK_M), self.a_max,
-                               self.k_speed, PLAN_DT_S, COMMIT_HORIZON_S)
-        return way.shape[0] == 0 or step.way_clear(obs, self.table, way, s_e, PLAN_DT_S,
-                                                   self.band, self.gap_m, *self.map.tables)

@@ -199,7 +199,6 @@ class APFController:
         if readable:
             if self.gap_acceptance is not None:
                 obs = self.gap_acceptance.observe(obs, math.isfinite(self.conflict_m))
-                self.state[0]["hold_line_m"] = self.gap_acceptance.hold_line_m
             result = step.StepResult._make(step.route_step(obs, self.route.table, self.config,
                                                            self.state, *self._records))
         if result is None or result.lane < 0:

@@ -373,9 +373,6 @@ class RouteParams(_Validated):
     commit_band_mps2: float = _p(0.5, 0.0, 10.0, doc="route: a car's predicted place spans "
                                                     "braking to accelerating at this about its "
                                                     "speed [m/s^2]")
-    # route: an ego not committed that can still stop short of the route's first crossing is
-    # held there while its way through is not clear (commit.GapAcceptance.entry_s_m)
-    commit_entry: bool = False
     lateral_accel_max_mps2: float = _p(4.0, 0.0, 20.0, strict=True,
                                        doc="route: a curve's speed keeps v^2 x curvature under "
                                            "this [m/s^2]")

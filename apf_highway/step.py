@@ -126,14 +126,12 @@ CONFIG_DTYPE = np.dtype([("shape", np.int64), ("dt_s", np.float64),
 STATE_DTYPE = np.dtype([("t_s", np.float64), ("steering_rad", np.float64),
                         ("target", np.int64), ("origin", np.int64),
                         ("last_change_t_s", np.float64), ("path_index", np.int64),
-                        ("conflict_m", np.float64), ("accel_mps2", np.float64),
-                        ("hold_line_m", np.float64)])
+                        ("conflict_m", np.float64), ("accel_mps2", np.float64)])
 """An episode's state: time [s], last steering command [rad], and the lane selector's: the target
 lane, the lane a change under way started from, the time of the last change [s] (lanes as
 positions in the road's lanes, `NO_LANE` for none); on a route, the path sample nearest the ego
 (-1 before the first step) and the distance along the path the ego's centre may go before the
-nearest conflict [m] (inf for none); the last acceleration command [m/s^2]; the arc length [m]
-of a line the ego holds short of (`commit.GapAcceptance`; inf for none)."""
+nearest conflict [m] (inf for none); the last acceleration command [m/s^2]."""
 
 
 def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarray:
@@ -143,9 +141,8 @@ def initial_config(shape: int, dt_s: float, vehicle_length_m: float) -> np.ndarr
 
 def initial_state() -> np.ndarray:
     """A one-element `STATE_DTYPE` array: t = 0, no steering, no target, no change yet, no
-    acceleration, no hold line."""
-    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, -1, np.inf, 0.0, np.inf)],
-                    dtype=STATE_DTYPE)
+    acceleration."""
+    return np.array([(0.0, 0.0, NO_LANE, NO_LANE, -np.inf, -1, np.inf, 0.0)], dtype=STATE_DTYPE)
 
 
 class LaneScene(NamedTuple):
@@ -1714,11 +1711,6 @@ def route_step(obs, path, config, state, field, road, controller):
     push, need, force_d, nearest, v_cap = conflicts(obs, path, j_e, j_end, s_e, v_s, v_d, h_e,
                                                     t_at, v_at, cf.shape, fp, rp, cp, d_e, d_off)
     need = min(need, road_end_need(path, j_e, j_end, s_e, v_s, fp, cp))
-    if st.hold_line_m < np.inf:  # held short of the gap acceptance's line, as of a conflict
-        stop = st.hold_line_m - s_e - fp.length_m / 2
-        nearest = min(nearest, stop)
-        room = stop - cp.brake_gap_min_m
-        need = min(need, -cp.b_max_mps2 if room <= MIN_ROOM_M else -braking_need(v_s, room))
     # b_max at most: no emergency braking on a route yet (it made the circle leave the
     # roundabout's ring in 4 more of 100 episodes, for no fewer collisions: docs/results.md)
     accel = longitudinal(v_s, min(v_des, v_cap), push, max(need, -cp.b_max_mps2), 0.0,
