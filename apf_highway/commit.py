@@ -7,15 +7,16 @@ go: while a conflict holds or slows the ego (`APFController.conflict_m` finite),
 route's last lane, it predicts every observed car along its lanes (`LaneMap`: the car matched
 to a lane of the network, then along that lane and each sequence of lanes it may take next,
 anywhere in a band from braking to accelerating at `routes.commit_band_mps2` about its speed)
-and the ego along its path as it would go on through (its speed loop, the lanes' limits and
-the curves' caps, no car asking anything), every `PLAN_DT_S` until the ego's back is
-`COMMIT_BEYOND_M` past the start of the route's last lane. When on every branch and band point
+and the ego along its path as it would go on through (its speed loop at
+`routes.commit_k_speed`, the lanes' limits and the curves' caps, no car asking anything),
+every `PLAN_DT_S` until the ego's back is `COMMIT_BEYOND_M` past the start of the route's last
+lane. When on every branch and band point
 every car keeps `routes.commit_gap_m` between its discs and the ego's (three discs of 1.3 m
 along each 5 m x 2 m box), the ego **commits**: from then on until it is past that point the
 route step sees only the cars it must still not touch (a car ahead on its path, which it
 follows; a standing car, which it passes or holds behind; a car whose straight line meets the
 ego's way within `IMMINENT_S`), so it does not stop inside the junction or the ring for a
-field that covers its path.
+field that covers its path, and its speed loop drives at the gain its way was planned at.
 
 Only on a route that another road's lanes cross or join (`GapAcceptance.crossed`): on one
 without (the U-turn) the cars that hold the ego drive its own lanes, and a committed ego,
@@ -67,6 +68,12 @@ centre line [m] (a lane beside it, a lane width across, does not)."""
 IMMINENT_S = 2.0
 """A committed ego still sees a car whose straight line meets its way within this [s] (a stop
 from 10 m/s at highway-env's 6 m/s^2 takes 1.7 s)."""
+
+
+def committed_k_speed(params) -> float:
+    """The speed loop's gain [1/s] of a committed ego: `routes.commit_k_speed`, or
+    `road.k_speed` for 0."""
+    return params.routes.commit_k_speed or params.road.k_speed
 
 
 class LaneMap:
@@ -155,7 +162,7 @@ class GapAcceptance:
         self.table = path = route.table
         self.s = path[:, PATH_S]
         following, routes = params.following, params.routes
-        self.a_max, self.k_speed = following.a_max_mps2, params.road.k_speed
+        self.a_max, self.k_speed = following.a_max_mps2, committed_k_speed(params)
         self.gap_m, self.band = routes.commit_gap_m, routes.commit_band_mps2
         self.standing_mps = routes.standing_mps
         cap = np.minimum(np.where(np.isfinite(path[:, PATH_SPEED_LIMIT]),

@@ -38,7 +38,7 @@ from collections.abc import Callable
 import numpy as np
 
 from apf_highway import fields, route, step
-from apf_highway.commit import GapAcceptance
+from apf_highway.commit import GapAcceptance, committed_k_speed
 from apf_highway.errors import UsageError
 from apf_highway.params import FieldParams, Params
 from apf_highway.scene import (
@@ -109,6 +109,9 @@ class APFController:
         self.params = params or Params()
         self._records = tuple(getattr(self.params, section).record
                               for section in ("field", "road", "controller"))
+        committed_road = self._records[1].copy()  # a committed ego's speed loop
+        committed_road["k_speed"] = committed_k_speed(self.params)
+        self._committed_records = (self._records[0], committed_road, self._records[2])
         # The episode's constants and state; `reset` reads the policy period and ego length.
         self.config = step.initial_config(fields.SHAPE_CODES[shape], 1.0, 5.0)
         self.state = step.initial_state()
@@ -197,10 +200,13 @@ class APFController:
     def _route_act(self, obs: np.ndarray, readable: bool) -> tuple[float, float]:
         result = None
         if readable:
+            records = self._records
             if self.gap_acceptance is not None:
                 obs = self.gap_acceptance.observe(obs, math.isfinite(self.conflict_m))
+                if self.gap_acceptance.committed:
+                    records = self._committed_records
             result = step.StepResult._make(step.route_step(obs, self.route.table, self.config,
-                                                           self.state, *self._records))
+                                                           self.state, *records))
         if result is None or result.lane < 0:
             build_scene(obs, self.tracker)  # raises the error naming what is wrong
         self._last = (result, obs, None)

@@ -373,6 +373,9 @@ class RouteParams(_Validated):
     commit_band_mps2: float = _p(0.5, 0.0, 10.0, doc="route: a car's predicted place spans "
                                                     "braking to accelerating at this about its "
                                                     "speed [m/s^2]")
+    commit_k_speed: float = _p(1.5, 0.0, 20.0, doc="route: the speed loop's gain while committed, "
+                                                  "the way through planned at it; 0 = "
+                                                  "road.k_speed [1/s]")
     lateral_accel_max_mps2: float = _p(4.0, 0.0, 20.0, strict=True,
                                        doc="route: a curve's speed keeps v^2 x curvature under "
                                            "this [m/s^2]")

@@ -97,6 +97,32 @@ def test_the_ego_commits_only_when_every_branch_keeps_the_gap(car_s, clear):
     env.close()
 
 
+def test_a_committed_ego_drives_at_the_committed_pace():
+    """The ego standing 15 m before the junction, held there at the start (a conflict 10 m
+    ahead), commits at once (the car 80 m out above); at `routes.commit_k_speed` 3 1/s it is
+    further through in 4 s than at 0 (= road.k_speed, 0.6 1/s)."""
+    speeds = {}
+    for k in (0.0, 3.0):
+        env, obs = staged_route_scene("intersection-v0", (("o0", "ir0", 0), 85.0, 0.0),
+                                      [(("o1", "ir1", 0), 20.0, 8.0, "o3")],
+                                      {"destination": "o1"})
+        driver = APFController("focal-relative",
+                               Params().with_overrides({"routes.commit_k_speed": k}))
+        driver.reset(env)
+        driver.state[0]["conflict_m"] = 10.0
+        trace = []
+        for _ in range(60):  # 4 s at 15 Hz
+            obs, *_ = env.step(driver.act(obs))
+            trace.append(env.unwrapped.vehicle.speed)
+        assert driver.gap_acceptance.commits == 1 and not env.unwrapped.vehicle.crashed
+        speeds[k] = np.asarray(trace)
+        env.close()
+    # both accelerate at a_max = 3 m/s^2 from the stop; the stiffer loop keeps it up to the
+    # curve's cap (7.3 m/s) where the other tails off: a metre further in 4 s (21.3 against 20.3)
+    dt = 1.0 / 15
+    assert np.sum(speeds[3.0]) * dt > np.sum(speeds[0.0]) * dt + 0.5
+
+
 def test_a_committed_ego_still_sees_the_car_ahead_on_its_path():
     ahead = (("o0", "ir0", 0), 75.0, 5.0, "o1")
     across = (("o1", "ir1", 0), 30.0, 8.0, "o3")
