@@ -58,3 +58,15 @@ def test_a_leader_spawned_far_enough_to_stop_behind_is_not_spawned_unsafe():
     story = load("collision_causes").drive_to_crash(env, obs, _Hold(brake=False))
     assert story is not None and story["cause"] == "leader braking"
     assert not story["spawned_unsafe"]  # 35 m: a stop asks 625 / (2 (35 + 52.1)) = 3.6 m/s^2
+
+
+def test_a_multi_ego_crash_is_rerun_for_its_own_ego():
+    """Evaluation seed 1018 of the two egos: ego 1, committed in the junction, is struck by a
+    car that turns into the same exit at 6.9 s; ego 0 has no collision."""
+    from apf_highway.episode import EpisodeSpec
+
+    causes = load("collision_causes")
+    spec = EpisodeSpec("intersection-multi-agent-v1", "focal-relative", 1018)
+    story = causes.crash_story(spec, ego=1)
+    assert story is not None and 6.5 < story["t_s"] < 7.5
+    assert causes.crash_story(spec, ego=0) is None

@@ -22,6 +22,9 @@ Each crash is also marked
   ends before that replay could tell (the replayed ego still moving, the gap still closing);
 - `other crashed first` when the other car had crashed before it was hit (a pile-up).
 
+On a multi-ego env (intersection-multi-agent-*) each crashed row is its ego's (`ego`), rerun
+with every ego driven as the bench drove it (`multi_ego.MultiEgo`).
+
 Prints one line per crash (seed, time, cause, at fault, speeds) and the count per controller.
 
     python -m apf_highway.tools.collision_causes BENCH_DIR|EPISODES.csv [--controllers a,b]
@@ -35,6 +38,7 @@ from pathlib import Path
 import numpy as np
 from highway_env.vehicle.behavior import IDMVehicle
 
+from apf_highway import multi_ego
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import select_rows
 from apf_highway.driver import make_driver
@@ -50,21 +54,27 @@ EGO_BRAKE_MPS2 = 5.0
 BRAKE_LIMIT_MPS2 = IDMVehicle.ACC_MAX
 
 
-def crash_story(spec) -> dict | None:
-    """Rerun one episode; at its first crash step, the cause (see the module docstring)."""
+def crash_story(spec, ego: int = 0) -> dict | None:
+    """Rerun one episode; at the first crash step of its `ego`-th controlled car, the cause
+    (see the module docstring)."""
+    if multi_ego.is_multi_ego(spec.env):
+        driver = multi_ego.MultiEgo(lambda: make_driver(spec.controller, spec.params))
+    else:
+        driver = make_driver(spec.controller, spec.params)
     env = make_env(spec.env, density=spec.density, env_config=spec.env_config,
-                   stock_sim=spec.stock_sim)
+                   stock_sim=spec.stock_sim, driver_config=driver.env_config(spec.env))
     try:
         obs, _ = env.reset(seed=spec.seed)
-        return drive_to_crash(env, obs, make_driver(spec.controller, spec.params))
+        return drive_to_crash(env, obs, driver, ego)
     finally:
         env.close()
 
 
-def drive_to_crash(env, obs, driver) -> dict | None:
-    """Drive a reset env to its end (`episode.drive`); at the ego's first crash, what happened
-    in the last `WINDOW_S` (`_classify`); None when the episode had none."""
+def drive_to_crash(env, obs, driver, ego: int = 0) -> dict | None:
+    """Drive a reset env to its end (`episode.drive`); at the first crash of its `ego`-th
+    controlled car, what happened in the last `WINDOW_S` (`_classify`); None when it had none."""
     core = env.unwrapped
+    car = core.controlled_vehicles[ego]
     history: deque = deque(maxlen=int(WINDOW_S * core.config["policy_frequency"]) + 1)
     story: list[dict] = []
     recording = Recording()
@@ -73,8 +83,8 @@ def drive_to_crash(env, obs, driver) -> dict | None:
         recording(env)
         history.append({id(v): (tuple(v.lane_index), float(v.speed), bool(v.crashed))
                         for v in core.road.vehicles})
-        if core.vehicle.crashed and not story:
-            story.append(_classify(core, core.vehicle, history, recording))
+        if car.crashed and not story:
+            story.append(_classify(core, car, history, recording))
 
     drive(env, driver, obs, on_frame)
     return story[0] if story else None
@@ -133,9 +143,11 @@ def main() -> int:
         return 2
     counts: Counter = Counter()
     for r in crashed:
-        story = crash_story(spec_from_row(r))
+        ego = int(float(r.get("ego") or 0))
+        story = crash_story(spec_from_row(r), ego)
         if story is None:  # the rerun did not crash: the row is not reproduced
-            print(f"{r['controller']} seed {r['seed']}: the rerun did not crash", file=sys.stderr)
+            print(f"{r['controller']} seed {r['seed']} ego {ego}: the rerun did not crash",
+                  file=sys.stderr)
             return 1
         fault = "at fault" if float(r["crashed_at_fault"]) else "not at fault"
         spawn = ", spawned unsafe" if story["spawned_unsafe"] else ""
@@ -143,7 +155,8 @@ def main() -> int:
         spawn += {True: ", unavoidable by braking", None: ", braking undecided",
                   False: ""}[story["unavoidable"]]
         counts[(r["controller"], story["cause"], fault + spawn)] += 1
-        print(f"{r['controller']} {r['env']} d={float(r['density']):g} seed {r['seed']} "
+        who = f" ego {ego}" if multi_ego.is_multi_ego(r["env"]) else ""
+        print(f"{r['controller']} {r['env']} d={float(r['density']):g} seed {r['seed']}{who} "
               f"{r['params']}: t={story['t_s']:.1f} s, {story['cause']}, {fault}{spawn}, ego "
               f"{story['ego_speed_mps']:.1f} m/s, other {story['other_speed_mps']:.1f} m/s")
     print(f"{len(crashed)} collisions")
