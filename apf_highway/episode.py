@@ -41,6 +41,18 @@ def run_episode(spec: EpisodeSpec, render: bool = False,
     The seed flows through `env.reset(seed=...)`. With `render`, `on_frame(env, driver)` is called
     after reset and after every step (every simulation frame: policy = simulation frequency).
     """
+    env, driver = open_episode(spec, render)
+    try:
+        obs, _ = env.reset(seed=spec.seed)
+        return drive(env, driver, obs, on_frame)
+    finally:
+        env.close()
+
+
+def open_episode(spec: EpisodeSpec, render: bool = False) -> tuple:
+    """The (env, driver) an episode runs with, the env not reset yet: the spec's driver (on a
+    multi-ego env a `multi_ego.MultiEgo` of them) and an env with the observation and action
+    it asks for (`Driver.env_config`). Tools that rerun a stored episode open it here too."""
     from apf_highway.highway import make_env
 
     if multi_ego.is_multi_ego(spec.env):
@@ -49,11 +61,7 @@ def run_episode(spec: EpisodeSpec, render: bool = False,
         driver = make_driver(spec.controller, spec.params)
     env = make_env(spec.env, density=spec.density, render=render, env_config=spec.env_config,
                    stock_sim=spec.stock_sim, driver_config=driver.env_config(spec.env))
-    try:
-        obs, _ = env.reset(seed=spec.seed)
-        return drive(env, driver, obs, on_frame)
-    finally:
-        env.close()
+    return env, driver
 
 
 def drive(env, driver, obs, on_frame: Callable | None = None

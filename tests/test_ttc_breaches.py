@@ -17,8 +17,10 @@ def _spec(seed: int) -> EpisodeSpec:
 def test_a_ring_car_passing_the_spawned_ego_is_a_forced_breach():
     tool = load("ttc_breaches")
     # seed 1001: the ego spawns at 8 m/s short of the ring as a ring car comes by at 16 m/s
-    line = tool.first_breach(_spec(1001))
-    assert line is not None and float(line.split(" s,")[0]) <= tool.FORCED_S
+    breach = tool.first_breach(_spec(1001))
+    assert breach is not None and breach[0] <= tool.FORCED_S
+    line = breach[1]
+    assert line.startswith(f"{breach[0]:.1f} s,")
     assert "('sx', 'se'" in line or "('we', 'sx'" in line  # the car is on the ring
     assert tool.first_breach(_spec(1001), tool.FORCED_S) is not None
 

@@ -41,10 +41,8 @@ from highway_env.vehicle.behavior import IDMVehicle
 from apf_highway import multi_ego
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import select_rows
-from apf_highway.driver import make_driver
-from apf_highway.episode import drive
+from apf_highway.episode import drive, open_episode
 from apf_highway.errors import UsageError
-from apf_highway.highway import make_env
 from apf_highway.hindsight import Recording, braked_into, constant_braking
 from apf_highway.step import worst_case_need
 
@@ -57,12 +55,7 @@ BRAKE_LIMIT_MPS2 = IDMVehicle.ACC_MAX
 def crash_story(spec, ego: int = 0) -> dict | None:
     """Rerun one episode; at the first crash step of its `ego`-th controlled car, the cause
     (see the module docstring)."""
-    if multi_ego.is_multi_ego(spec.env):
-        driver = multi_ego.MultiEgo(lambda: make_driver(spec.controller, spec.params))
-    else:
-        driver = make_driver(spec.controller, spec.params)
-    env = make_env(spec.env, density=spec.density, env_config=spec.env_config,
-                   stock_sim=spec.stock_sim, driver_config=driver.env_config(spec.env))
+    env, driver = open_episode(spec)
     try:
         obs, _ = env.reset(seed=spec.seed)
         return drive_to_crash(env, obs, driver, ego)

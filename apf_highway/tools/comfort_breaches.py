@@ -30,10 +30,8 @@ from highway_env.vehicle.behavior import IDMVehicle
 from apf_highway import comfort, hindsight
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import select_rows
-from apf_highway.driver import make_driver
-from apf_highway.episode import drive
+from apf_highway.episode import drive, open_episode
 from apf_highway.errors import UsageError
-from apf_highway.highway import make_env
 
 CHANGE_WINDOW_S = 1.0
 SPAWN_S = 1.0
@@ -46,8 +44,7 @@ def trajectory(spec) -> tuple[np.ndarray, np.ndarray, list, float, str]:
     lane at each, the policy period [s] (the samples the metrics recorder takes), and whether
     leaving the bounds was `forced`, needed in the `worst case`, or neither ("") (module
     docstring)."""
-    env = make_env(spec.env, density=spec.density, env_config=spec.env_config,
-                   stock_sim=spec.stock_sim)
+    env, driver = open_episode(spec)
     velocity, heading, lanes = [], [], []
     recording = hindsight.Recording()
 
@@ -60,7 +57,7 @@ def trajectory(spec) -> tuple[np.ndarray, np.ndarray, list, float, str]:
 
     try:
         obs, _ = env.reset(seed=spec.seed)
-        drive(env, make_driver(spec.controller, spec.params), obs, on_frame)
+        drive(env, driver, obs, on_frame)
         dt = 1.0 / env.unwrapped.config["policy_frequency"]
         core = env.unwrapped
         leader = recording.car_ahead(core.vehicle, core.road.vehicles)

@@ -29,9 +29,9 @@ from highway_env.vehicle.behavior import IDMVehicle
 from apf_highway import safety
 from apf_highway.bench import spec_from_row
 from apf_highway.compare import select_rows
-from apf_highway.driver import make_driver
+from apf_highway.episode import open_episode
 from apf_highway.errors import UsageError
-from apf_highway.highway import ACCELERATION_RANGE_MPS2, make_env
+from apf_highway.highway import ACCELERATION_RANGE_MPS2
 from apf_highway.metrics import GAP_SEARCH_RADIUS_M
 
 FORCED_S = 2.0
@@ -40,16 +40,14 @@ BRAKE_MPS2 = IDMVehicle.ACC_MAX
 """The yielding ego's braking [m/s^2]."""
 
 
-def first_breach(spec, brake_s: float = 0.0) -> str | None:
+def first_breach(spec, brake_s: float = 0.0) -> tuple[float, str] | None:
     """Rerun one episode (the ego braking at BRAKE_MPS2 from the reset for brake_s [s] while it
-    moves): its first frame under the TTC bound as a line (module docstring), None for none;
-    with brake_s the run ends there."""
-    env = make_env(spec.env, density=spec.density, env_config=spec.env_config,
-                   stock_sim=spec.stock_sim)
+    moves): the time [s] of its first frame under the TTC bound and that frame as a line
+    (module docstring), None for none; with brake_s the run ends there."""
+    env, driver = open_episode(spec)
     try:
         obs, _ = env.reset(seed=spec.seed)
         core = env.unwrapped
-        driver = make_driver(spec.controller, spec.params)
         driver.reset(env)
         dt = 1.0 / core.config["policy_frequency"]
         lo, hi = ACCELERATION_RANGE_MPS2
@@ -64,7 +62,7 @@ def first_breach(spec, brake_s: float = 0.0) -> str | None:
             done = terminated or truncated
             line = _breach(core, t)
             if line is not None:
-                return line
+                return t, line
     finally:
         env.close()
     return None
@@ -113,9 +111,10 @@ def main() -> int:
         if float(r["ttc_ok"]):
             continue
         spec = spec_from_row(r)
-        line = first_breach(spec)
+        breach = first_breach(spec)
+        line = breach and breach[1]
         forced = ""
-        if line is not None and float(line.split(" s,")[0]) <= FORCED_S:
+        if breach is not None and breach[0] <= FORCED_S:
             forced = " (forced)" if first_breach(spec, FORCED_S) is not None else ""
         counts[key, "breached"] += 1
         counts[key, "forced"] += bool(forced)
